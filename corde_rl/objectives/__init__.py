@@ -1,0 +1,3 @@
+from corde_rl.objectives.diffusion import DiffusionLoss
+
+__all__ = ["DiffusionLoss"]

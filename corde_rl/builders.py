@@ -1,0 +1,92 @@
+"""Builders shared by the recipes: device, demonstrations, policies, replay buffers, evaluation."""
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from corde_envs.avoiding import N_MODES, AvoidingDemonstrator, AvoidingTask, DemoConfig
+from corde_rl.data.dataset import demos_to_tensordict, load_dataset, save_dataset
+from corde_rl.data.replay import make_replay_buffer
+from corde_rl.metrics.entropy import task_entropy
+from corde_rl.metrics.rollouts import evaluate_avoiding
+from corde_rl.policies.diffusion import DiffusionPolicy
+from corde_rl.utils.cache import cache_path
+
+__all__ = ["resolve_device", "get_demos", "make_teacher", "make_replay_buffer", "evaluate_over_seeds",
+           "summarise"]
+
+
+def resolve_device(name: str = "auto") -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def demo_config(data_cfg) -> DemoConfig:
+    mode_probs = data_cfg.get("mode_probs")
+    return DemoConfig(n_demos=int(data_cfg["n_demos"]), seed=int(data_cfg["seed"]),
+                      mode_probs=list(mode_probs) if mode_probs is not None else None)
+
+
+def get_demos(data_cfg, cache_dir: str | Path, progress: bool = True) -> tuple:
+    """The demo dataset for ``data_cfg`` (generated once, then read from the cache) and its stats."""
+    cfg = demo_config(data_cfg)
+    path = cache_path(cache_dir, "demos", vars(cfg))
+    data_path, stats_path = path / "data", path / "stats.json"
+    if not stats_path.exists():
+        with tqdm(total=cfg.n_demos, desc="demos", disable=not progress) as bar:
+            demos = AvoidingDemonstrator(cfg).generate(progress=bar)
+        td = demos_to_tensordict(demos)
+        path.mkdir(parents=True, exist_ok=True)
+        save_dataset(td, data_path)
+        modes = [d["mode"] for d in demos]
+        lengths = [len(d["action"]) for d in demos]
+        stats = {"n_demos": len(demos), "n_steps": int(td.batch_size[0]), "modes_present": len(set(modes)),
+                 "demo_mode_entropy": task_entropy(modes, N_MODES), "demo_success_rate": 1.0,
+                 "demo_length_min": min(lengths), "demo_length_max": max(lengths),
+                 "demo_length_mean": float(np.mean(lengths)), "path": str(data_path)}
+        stats_path.write_text(json.dumps(stats, indent=2))
+    stats = json.loads(stats_path.read_text())
+    return load_dataset(data_path, AvoidingTask.obs_dim, AvoidingTask.action_dim), stats
+
+
+def make_teacher(cfg, obs_dim: int, action_dim: int) -> DiffusionPolicy:
+    return DiffusionPolicy(
+        obs_dim=obs_dim, action_dim=action_dim, horizon=int(cfg.data.horizon),
+        n_obs_steps=int(cfg.data.n_obs_steps), n_action_steps=int(cfg.data.n_action_steps),
+        denoiser=dict(cfg.model), num_diffusion_steps=int(cfg.diffusion.num_steps),
+        schedule=cfg.diffusion.schedule, prediction_type=cfg.diffusion.prediction_type,
+        clip_sample=float(cfg.diffusion.clip_sample),
+    )
+
+
+def summarise(per_seed: list[dict], keys=("success_rate", "task_entropy")) -> dict:
+    out = {}
+    for key in keys:
+        values = np.array([m[key] for m in per_seed], dtype=float)
+        out[key] = float(values.mean())
+        out[f"{key}_std"] = float(values.std())
+    return out
+
+
+def evaluate_over_seeds(policy: DiffusionPolicy, eval_cfg, device, nfe: int | None = None,
+                        sampler: str | None = None):
+    """Evaluates on every seed in ``eval_cfg.seeds``; returns (summary, per-seed metrics, results)."""
+    nfe = int(nfe or eval_cfg.nfe)
+    sampler = sampler or eval_cfg.sampler
+    policy = policy.to(device).eval()
+    per_seed, results = [], []
+    for seed in tqdm(list(eval_cfg.seeds), desc=f"eval nfe={nfe}", mininterval=2.0):
+        generator = torch.Generator(device=device).manual_seed(int(seed))
+        predict = lambda obs: policy.sample_chunk(obs.to(device), nfe=nfe, sampler=sampler,  # noqa: E731
+                                                  generator=generator)
+        res = evaluate_avoiding(predict, policy.n_obs_steps, policy.n_action_steps, policy.action_dim,
+                                n_episodes=int(eval_cfg.n_episodes), seed=int(seed), device=device)
+        per_seed.append(res.metrics() | {"seed": int(seed)})
+        results.append(res)
+    summary = summarise(per_seed) | {"nfe": nfe, "sampler": sampler, "n_episodes": int(eval_cfg.n_episodes),
+                                     "seeds": [int(s) for s in eval_cfg.seeds],
+                                     "clipped_actions": int(sum(m["clipped_actions"] for m in per_seed))}
+    return summary, per_seed, results

@@ -1,0 +1,55 @@
+"""Reverse-process samplers with the number of function evaluations (NFE) as a setting.
+
+``ancestral`` is DDPM's stochastic sampler (a discretised reverse SDE; eta = 1), ``ddim``
+the deterministic probability-flow sampler (ODE; eta = 0). Both visit ``nfe`` timesteps
+spaced "trailing" (the first call is always at the last training step).
+"""
+from typing import Callable
+
+import torch
+
+from corde_rl.diffusion.schedule import NoiseSchedule
+
+SAMPLERS = {"ancestral": 1.0, "ddim": 0.0}
+
+
+def sampling_timesteps(num_steps: int, nfe: int) -> list[int]:
+    if not 1 <= nfe <= num_steps:
+        raise ValueError(f"nfe must be in [1, {num_steps}] for a {num_steps}-step schedule, got {nfe}")
+    return [int(round(num_steps - i * num_steps / nfe)) - 1 for i in range(nfe)]
+
+
+@torch.no_grad()
+def sample(model: Callable[[torch.Tensor, torch.Tensor], torch.Tensor], schedule: NoiseSchedule,
+           shape: tuple[int, ...], nfe: int, sampler: str = "ancestral", prediction_type: str = "epsilon",
+           clip: float | None = 1.0, generator: torch.Generator | None = None,
+           device: torch.device | str = "cpu") -> torch.Tensor:
+    """Draws x0 of ``shape``; ``model(x_t, t)`` returns the prediction for a batch of t [shape[0]]."""
+    if sampler not in SAMPLERS:
+        raise ValueError(f"unknown sampler '{sampler}', expected one of {sorted(SAMPLERS)}")
+    eta = SAMPLERS[sampler]
+    steps = sampling_timesteps(schedule.num_steps, nfe)
+    x = torch.randn(shape, generator=generator, device=device)
+    for i, t_now in enumerate(steps):
+        t_prev = steps[i + 1] if i + 1 < len(steps) else -1
+        t = torch.full(shape[:1], t_now, device=device, dtype=torch.long)
+        x0, eps = schedule.split_prediction(model(x, t), x, t, prediction_type)
+        if clip is not None:
+            x0 = x0.clamp(-clip, clip)
+            ab_t = schedule.alpha_bar(t).reshape(-1, *([1] * (x.dim() - 1)))
+            eps = (x - ab_t.sqrt() * x0) / (1 - ab_t).clamp_min(1e-12).sqrt()
+        x = ddim_step(schedule, x0, eps, t_now, t_prev, eta, generator)
+    return x
+
+
+def ddim_step(schedule: NoiseSchedule, x0: torch.Tensor, eps: torch.Tensor, t_now: int, t_prev: int,
+              eta: float, generator: torch.Generator | None = None) -> torch.Tensor:
+    """One generalised DDIM step from t_now to t_prev (t_prev = -1: the clean sample)."""
+    ab_t = schedule.alpha_bar(torch.tensor(t_now)).to(x0)
+    ab_prev = schedule.alpha_bar(torch.tensor(t_prev)).to(x0)
+    sigma = eta * ((1 - ab_prev) / (1 - ab_t) * (1 - ab_t / ab_prev)).clamp_min(0).sqrt()
+    direction = (1 - ab_prev - sigma ** 2).clamp_min(0).sqrt() * eps
+    x = ab_prev.sqrt() * x0 + direction
+    if t_prev >= 0 and eta > 0:
+        x = x + sigma * torch.randn(x0.shape, generator=generator, device=x0.device)
+    return x

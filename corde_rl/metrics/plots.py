@@ -1,0 +1,41 @@
+"""Pictures of Avoiding rollouts over the obstacle field."""
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from corde_envs.avoiding import FINISH_Y, N_MODES, OBSTACLES, START_XY  # noqa: E402
+
+
+def draw_field(ax) -> None:
+    for x, y, r in OBSTACLES:
+        ax.add_patch(plt.Circle((x, y), r, color="0.35", zorder=3))
+    ax.axhline(FINISH_Y, color="green", lw=1, ls="--")
+    ax.plot(*START_XY, "k*", ms=9, zorder=4)
+    ax.set_xlim(0.2, 0.8)
+    ax.set_ylim(-0.32, 0.42)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+
+
+def plot_rollouts(paths, success, modes, path: str | Path, title: str = "", max_paths: int = 480) -> Path:
+    """Successful paths coloured by mode, failures in red."""
+    fig, ax = plt.subplots(figsize=(5, 6))
+    draw_field(ax)
+    cmap = plt.get_cmap("tab20", N_MODES)
+    for p, ok, m in list(zip(paths, success, modes))[:max_paths]:
+        p = np.asarray(p)
+        if ok:
+            ax.plot(p[:, 0], p[:, 1], color=cmap(int(m) % N_MODES), lw=0.7, alpha=0.6)
+        else:
+            ax.plot(p[:, 0], p[:, 1], color="red", lw=0.9, alpha=0.8)
+    ax.set_title(title or f"success {np.mean(success):.2f}")
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

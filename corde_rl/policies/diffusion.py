@@ -1,0 +1,67 @@
+"""Diffusion policy: a denoiser trunk, its noise schedule and the normalisers, self-contained.
+
+``hparams`` (plain dict) plus ``state_dict`` rebuild it exactly (see ``corde_rl.utils.checkpoint``).
+"""
+import copy
+
+import torch
+from torch import nn
+
+from corde_rl.data.normalizer import Normalizer
+from corde_rl.diffusion import PREDICTION_TYPES, NoiseSchedule, sample
+from corde_rl.nets import make_denoiser
+
+
+class DiffusionPolicy(nn.Module):
+    def __init__(self, obs_dim: int, action_dim: int, horizon: int = 16, n_obs_steps: int = 2,
+                 n_action_steps: int = 8, denoiser: dict | None = None, num_diffusion_steps: int = 100,
+                 schedule: str = "cosine", prediction_type: str = "epsilon", clip_sample: float = 1.0):
+        super().__init__()
+        if not 1 <= n_action_steps <= horizon:
+            raise ValueError(f"n_action_steps must be in [1, horizon={horizon}], got {n_action_steps}")
+        if prediction_type not in PREDICTION_TYPES:
+            raise ValueError(f"prediction_type must be one of {PREDICTION_TYPES}, got '{prediction_type}'")
+        denoiser = dict(denoiser or {"kind": "transformer"})
+        self.hparams = dict(obs_dim=obs_dim, action_dim=action_dim, horizon=horizon, n_obs_steps=n_obs_steps,
+                            n_action_steps=n_action_steps, denoiser=copy.deepcopy(denoiser),
+                            num_diffusion_steps=num_diffusion_steps, schedule=schedule,
+                            prediction_type=prediction_type, clip_sample=clip_sample)
+        self.obs_dim, self.action_dim, self.horizon = obs_dim, action_dim, horizon
+        self.n_obs_steps, self.n_action_steps = n_obs_steps, n_action_steps
+        self.prediction_type, self.clip_sample = prediction_type, clip_sample
+        kind = denoiser.pop("kind")
+        self.denoiser = make_denoiser(kind, action_dim=action_dim, obs_dim=obs_dim, horizon=horizon,
+                                      n_obs_steps=n_obs_steps, **denoiser)
+        self.schedule = NoiseSchedule(num_diffusion_steps, schedule)
+        self.obs_normalizer = Normalizer(obs_dim)
+        self.action_normalizer = Normalizer(action_dim)
+
+    def set_normalizers(self, observation: torch.Tensor, action: torch.Tensor) -> None:
+        self.obs_normalizer.load_state_dict(Normalizer.fit(observation).state_dict())
+        self.action_normalizer.load_state_dict(Normalizer.fit(action).state_dict())
+
+    def check_observation(self, observation: torch.Tensor) -> None:
+        want = (self.n_obs_steps, self.obs_dim)
+        if observation.dim() < 3 or tuple(observation.shape[-2:]) != want:
+            raise ValueError(f"observation has shape {list(observation.shape)}, expected [B, {want[0]}, {want[1]}]")
+
+    def forward(self, noisy_action: torch.Tensor, observation: torch.Tensor, timestep: torch.Tensor) -> torch.Tensor:
+        """Model output (epsilon or sample) for normalised inputs."""
+        return self.denoiser(noisy_action, observation, timestep)
+
+    @torch.no_grad()
+    def sample_chunk(self, observation: torch.Tensor, nfe: int | None = None, sampler: str = "ancestral",
+                     generator: torch.Generator | None = None) -> torch.Tensor:
+        """Raw observation history [B, n_obs, O] -> raw action chunk [B, horizon, A]."""
+        self.check_observation(observation)
+        obs = self.obs_normalizer.normalize(observation)
+        nfe = nfe or self.schedule.num_steps
+        x = sample(lambda x_t, t: self(x_t, obs, t), self.schedule, (obs.shape[0], self.horizon, self.action_dim),
+                   nfe=nfe, sampler=sampler, prediction_type=self.prediction_type, clip=self.clip_sample,
+                   generator=generator, device=obs.device)
+        return self.action_normalizer.unnormalize(x)
+
+    def predict_action(self, observation: torch.Tensor, **kwargs) -> tuple[torch.Tensor, torch.Tensor]:
+        """(the executed slice [B, n_action_steps, A], the full chunk [B, horizon, A])."""
+        chunk = self.sample_chunk(observation, **kwargs)
+        return chunk[:, : self.n_action_steps], chunk

@@ -1,0 +1,31 @@
+"""Checkpoints: weights, the hyper-parameters that rebuild the module, and the run config."""
+from pathlib import Path
+
+import torch
+
+from corde_rl.policies.diffusion import DiffusionPolicy
+
+KINDS = {"diffusion_policy": DiffusionPolicy}
+
+
+def save_checkpoint(path: str | Path, module, kind: str, config: dict | None = None, extra: dict | None = None) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    torch.save({"kind": kind, "hparams": module.hparams, "state_dict": module.state_dict(),
+                "config": config or {}, "extra": extra or {}}, tmp)
+    tmp.replace(path)  # never leave a half-written checkpoint behind
+
+
+def load_checkpoint(path: str | Path, map_location="cpu"):
+    """Returns (module, payload)."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no checkpoint at {path}")
+    payload = torch.load(path, map_location=map_location, weights_only=False)
+    kind = payload.get("kind")
+    if kind not in KINDS:
+        raise ValueError(f"checkpoint {path} has kind '{kind}', expected one of {sorted(KINDS)}")
+    module = KINDS[kind](**payload["hparams"])
+    module.load_state_dict(payload["state_dict"])
+    return module.to(map_location), payload

@@ -1,0 +1,1 @@
+# The full budget: the values in the other groups.

@@ -1,0 +1,7 @@
+n_demos: 480          # scripted demonstrations, 20 per mode with the uniform mode distribution
+seed: 0
+mode_probs: null      # null: uniform over the 24 modes; else 24 weights
+n_obs_steps: 2
+horizon: 16
+n_action_steps: 8
+batch_size: 256

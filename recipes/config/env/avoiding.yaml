@@ -1,0 +1,3 @@
+name: avoiding
+max_steps: 150
+action_limit: 0.02

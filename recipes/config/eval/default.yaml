@@ -1,0 +1,5 @@
+n_episodes: 480       # rollouts per seed, as in D3IL
+seeds: [0, 1, 2]
+nfe: 64               # the teacher's default: every training step, ancestral
+sampler: ancestral    # ancestral (SDE) or ddim (ODE)
+plot: true

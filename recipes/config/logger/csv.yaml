@@ -1,0 +1,2 @@
+backend: csv
+project: corde_rl

@@ -1,0 +1,3 @@
+kind: mlp
+hidden: 256
+n_layers: 4

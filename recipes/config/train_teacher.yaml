@@ -1,0 +1,22 @@
+# Train a diffusion-policy teacher on scripted Avoiding demonstrations, then evaluate it.
+defaults:
+  - _self_
+  - env: avoiding
+  - data: avoiding
+  - model: transformer
+  - diffusion: ddpm
+  - optim: teacher
+  - eval: default
+  - logger: csv
+  - budget: default
+
+seed: 0
+device: auto          # auto: cuda when available, else cpu
+cache_dir: cache      # demos and teachers, keyed by a hash of their config
+progress: true
+
+hydra:
+  run:
+    dir: outputs/${hydra:job.config_name}/${now:%Y-%m-%d_%H-%M-%S}
+  job:
+    chdir: false

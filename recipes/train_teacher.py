@@ -1,0 +1,58 @@
+"""Train the diffusion-policy teacher on Avoiding and evaluate it.
+
+    python recipes/train_teacher.py                      # full run (demos, training, 3 x 480 rollouts)
+    python recipes/train_teacher.py budget=smoke         # under a minute
+    python recipes/train_teacher.py logger=wandb hydra.run.dir=outputs/my_run
+"""
+import json
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+from corde_envs.avoiding import AvoidingTask
+from corde_rl.builders import evaluate_over_seeds, get_demos, make_replay_buffer, make_teacher, resolve_device
+from corde_rl.metrics.plots import plot_rollouts
+from corde_rl.training import train_diffusion_policy
+from corde_rl.utils import seed_everything
+from corde_rl.utils.checkpoint import save_checkpoint
+from corde_rl.utils.logging import log_metrics, make_logger
+
+
+@hydra.main(config_path="config", config_name="train_teacher", version_base="1.3")
+def main(cfg: DictConfig) -> dict:
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    seed_everything(cfg.seed)
+    device = resolve_device(cfg.device)
+    logger = make_logger(cfg.logger.backend, run_dir, "train_teacher", cfg.logger.project,
+                         cfg.logger.get("mode"), OmegaConf.to_container(cfg, resolve=True))
+
+    dataset, demo_stats = get_demos(cfg.data, cfg.cache_dir, cfg.progress)
+    policy = make_teacher(cfg, AvoidingTask.obs_dim, AvoidingTask.action_dim)
+    policy.set_normalizers(dataset["observation"], dataset["action"])
+    buffer = make_replay_buffer(dataset, cfg.data.n_obs_steps, cfg.data.horizon, cfg.data.batch_size)
+    teacher = train_diffusion_policy(policy.to(device), buffer, device=device, logger=logger,
+                                     progress=cfg.progress, **cfg.optim)
+    save_checkpoint(run_dir / "teacher.pt", teacher, "diffusion_policy", OmegaConf.to_container(cfg, resolve=True))
+
+    summary, per_seed, results = evaluate_over_seeds(teacher, cfg.eval, device)
+    if cfg.eval.plot:
+        first = results[0]
+        plot_rollouts(first.paths, first.success, first.modes, run_dir / "rollouts.png",
+                      f"teacher, NFE {summary['nfe']}: success {per_seed[0]['success_rate']:.2f}, "
+                      f"entropy {per_seed[0]['task_entropy']:.2f}")
+    metrics = {"method": "teacher", "task": cfg.env.name, "seed": cfg.seed} | summary | {
+        f"demo_{k}" if not k.startswith("demo_") else k: v for k, v in demo_stats.items() if k != "path"
+    } | {"params_trunk": sum(p.numel() for p in teacher.parameters()), "per_seed": per_seed}
+    (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    log_metrics(logger, {f"eval/{k}": v for k, v in summary.items()}, int(cfg.optim.steps))
+    print(f"teacher NFE {summary['nfe']} ({summary['sampler']}): success {summary['success_rate']:.3f} "
+          f"± {summary['success_rate_std']:.3f}, task entropy {summary['task_entropy']:.3f} "
+          f"± {summary['task_entropy_std']:.3f} over {len(per_seed)} x {summary['n_episodes']} rollouts")
+    print(f"run directory: {run_dir}")
+    return metrics
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,67 @@
+import pytest
+import torch
+
+from corde_rl.diffusion import NoiseSchedule, sample, sampling_timesteps
+
+NFES = [1, 2, 8, 32, 64]
+
+
+def exact_eps_for_gaussian(schedule, mu, std):
+    """The exact noise prediction E[eps | x_t] for data x0 ~ N(mu, std^2) (elementwise)."""
+    def model(x, t):
+        ab = schedule.alpha_bar(t).reshape(-1, *([1] * (x.dim() - 1)))
+        var = ab * std ** 2 + (1 - ab)
+        return (1 - ab).sqrt() * (x - ab.sqrt() * mu) / var
+    return model
+
+
+@pytest.mark.parametrize("nfe", NFES)
+@pytest.mark.parametrize("sampler", ["ancestral", "ddim"])
+def test_point_mass_recovered_exactly_at_every_nfe(nfe, sampler):
+    schedule = NoiseSchedule(64)
+    target = torch.tensor([0.3, -0.7])
+    out = sample(exact_eps_for_gaussian(schedule, target, 0.0), schedule, (5, 2), nfe, sampler)
+    assert torch.allclose(out, target.expand(5, 2), atol=1e-3)
+
+
+@pytest.mark.parametrize("sampler", ["ancestral", "ddim"])
+def test_gaussian_moments_match_with_many_steps(sampler):
+    # the discretisation error shrinks with the number of steps (64 steps: std 0.28 ancestral)
+    schedule = NoiseSchedule(1000)
+    mu, std = torch.tensor(0.2), torch.tensor(0.3)
+    out = sample(exact_eps_for_gaussian(schedule, mu, std), schedule, (20000, 1), 1000, sampler, clip=None,
+                 generator=torch.Generator().manual_seed(0))
+    assert out.mean().item() == pytest.approx(0.2, abs=0.01)
+    assert out.std().item() == pytest.approx(0.3, abs=0.01)
+
+
+def test_ddim_is_the_probability_flow_map_ancestral_adds_noise():
+    # for Gaussian data the probability-flow ODE maps the initial noise z to mu + std * z
+    schedule = NoiseSchedule(64)
+    mu, std = torch.tensor(0.1), torch.tensor(0.5)
+    model = exact_eps_for_gaussian(schedule, mu, std)
+    z = torch.randn((6, 1), generator=torch.Generator().manual_seed(1))
+    ode = sample(model, schedule, (6, 1), 64, "ddim", clip=None, generator=torch.Generator().manual_seed(1))
+    assert torch.allclose(ode, mu + std * z, atol=0.02)
+    sde = sample(model, schedule, (6, 1), 64, "ancestral", clip=None, generator=torch.Generator().manual_seed(1))
+    assert (sde - (mu + std * z)).abs().max() > 0.05
+
+
+def test_trailing_timesteps_and_bad_nfe():
+    assert sampling_timesteps(64, 1) == [63]
+    assert sampling_timesteps(64, 64) == list(range(63, -1, -1))
+    steps = sampling_timesteps(64, 8)
+    assert steps[0] == 63 and steps == sorted(steps, reverse=True) and len(set(steps)) == 8
+    with pytest.raises(ValueError, match="nfe must be in"):
+        sampling_timesteps(64, 65)
+    with pytest.raises(ValueError, match="unknown sampler"):
+        sample(lambda x, t: x, NoiseSchedule(4), (1, 1), 1, "euler")
+
+
+def test_add_noise_matches_marginal():
+    schedule = NoiseSchedule(64)
+    t = torch.full((100000,), 40)
+    x = schedule.add_noise(torch.ones(100000), torch.randn(100000), t)
+    ab = schedule.alpha_bar(torch.tensor(40))
+    assert x.mean().item() == pytest.approx(ab.sqrt().item(), abs=0.01)
+    assert x.var().item() == pytest.approx((1 - ab).item(), abs=0.01)

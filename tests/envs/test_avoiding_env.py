@@ -1,0 +1,80 @@
+import numpy as np
+import torch
+from torchrl.envs.utils import check_env_specs
+
+from corde_envs.avoiding import ACTION_LIMIT, AvoidingTask, START_XY
+from corde_rl.envs import AvoidingEnv, make_avoiding_env
+
+
+def test_specs_plain_and_transformed():
+    check_env_specs(AvoidingEnv(num_envs=3))
+    check_env_specs(make_avoiding_env(3, n_obs_steps=2))
+
+
+def test_reset_starts_at_d3il_start_and_history_is_padded():
+    env = make_avoiding_env(2, n_obs_steps=3)
+    td = env.reset()
+    assert td["observation"].shape == (2, 3, 4)
+    np.testing.assert_allclose(td["observation"][0, 0].numpy(), np.r_[START_XY, START_XY], atol=1e-6)
+    assert torch.equal(td["observation"][:, 0], td["observation"][:, 2])
+
+
+def test_position_controller_tracks_desired_xy():
+    task = AvoidingTask(1)
+    task.reset()
+    for _ in range(5):
+        res = task.step(np.array([[-0.01, 0.01]]))
+    desired = START_XY + 5 * np.array([-0.01, 0.01])
+    np.testing.assert_allclose(res.observation[0, :2], START_XY + 4 * np.array([-0.01, 0.01]), atol=1e-9)
+    assert np.linalg.norm(task.ee_xy()[0] - desired) < 0.03  # lags about one step while moving
+    for _ in range(10):
+        task.step(np.zeros((1, 2)))
+    assert np.linalg.norm(task.ee_xy()[0] - desired) < 1e-3  # and settles on the target
+
+
+def test_straight_up_collides_with_layer_one_and_terminates():
+    env = AvoidingEnv(1)
+    td = env.reset()
+    for _ in range(40):
+        td = env.step(td.set("action", torch.tensor([[0.0, 0.015]])))["next"]
+        if td["done"].item():
+            break
+    assert td["collision"].item() and td["terminated"].item() and not td["success"].item()
+
+
+def test_partial_reset_only_resets_masked_envs():
+    env = AvoidingEnv(2)
+    td = env.reset()
+    for _ in range(3):
+        td = env.step(td.set("action", torch.full((2, 2), 0.01)))["next"]
+    moved = td["observation"].clone()
+    td = env.reset(td.set("_reset", torch.tensor([[True], [False]])))
+    np.testing.assert_allclose(td["observation"][0, 2:].numpy(), START_XY, atol=1e-6)
+    assert torch.allclose(td["observation"][1], moved[1])
+
+
+def test_out_of_range_action_is_clipped_and_counted():
+    env = AvoidingEnv(2)
+    td = env.reset()
+    td = env.step(td.set("action", torch.tensor([[0.5, 0.0], [0.0, 0.001]])))["next"]
+    assert td["action_clipped"].squeeze(-1).tolist() == [True, False]
+    assert env.clipped_count == 1
+    # the desired x moved by exactly the limit
+    assert abs(env.task.desired[0, 0] - (START_XY[0] + ACTION_LIMIT)) < 1e-12
+
+
+def test_seeded_start_noise_is_reproducible():
+    a, b = AvoidingTask(3, start_noise=0.01, seed=5), AvoidingTask(3, start_noise=0.01, seed=5)
+    np.testing.assert_array_equal(a.reset(), b.reset())
+    assert not np.allclose(a.reset(), AvoidingTask(3, start_noise=0.01, seed=6).reset())
+
+
+def test_non_finite_action_is_rejected():
+    task = AvoidingTask(2)
+    task.reset()
+    try:
+        task.step(np.array([[0.0, np.nan], [0.0, 0.0]]))
+    except ValueError as err:
+        assert "rows [0]" in str(err)
+    else:
+        raise AssertionError("NaN action accepted")

@@ -1,0 +1,78 @@
+"""Each recipe end to end with budget=smoke, in a temporary run directory and cache."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_recipe(name: str, *overrides: str, env: dict | None = None) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, str(ROOT / "recipes" / f"{name}.py"), *overrides]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=600,
+                          env={**os.environ, "OMP_NUM_THREADS": "1", **(env or {})})
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return proc
+
+
+@pytest.fixture(scope="module")
+def teacher_run(tmp_path_factory):
+    base = tmp_path_factory.mktemp("recipes")
+    run_dir = base / "teacher"
+    proc = run_recipe("train_teacher", "budget=smoke", f"hydra.run.dir={run_dir}", f"cache_dir={base / 'cache'}",
+                      "progress=false")
+    return base, run_dir, proc
+
+
+def test_train_teacher_smoke_writes_checkpoint_metrics_and_plot(teacher_run):
+    base, run_dir, proc = teacher_run
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    for key in ("success_rate", "task_entropy", "n_episodes", "nfe", "seed", "success_rate_std",
+                "demo_modes_present", "demo_mode_entropy", "clipped_actions"):
+        assert key in metrics, key
+    assert 0.0 <= metrics["success_rate"] <= 1.0
+    assert metrics["n_episodes"] == 8 and metrics["demo_modes_present"] == 24
+    assert (run_dir / "teacher.pt").exists() and (run_dir / "rollouts.png").stat().st_size > 1000
+    assert list((run_dir / "logs").rglob("*.csv")), "CSV logger wrote nothing"
+    assert "teacher NFE" in proc.stdout
+
+
+def test_demos_are_cached_by_config(teacher_run):
+    base, _, _ = teacher_run
+    assert len(list((base / "cache" / "demos").iterdir())) == 1
+
+
+def test_evaluate_recipe_on_the_checkpoint(teacher_run):
+    base, run_dir, _ = teacher_run
+    out = base / "eval"
+    run_recipe("evaluate", f"checkpoint={run_dir / 'teacher.pt'}", "budget=smoke", "eval.nfe=2",
+               "eval.sampler=ddim", f"hydra.run.dir={out}")
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["nfe"] == 2 and metrics["sampler"] == "ddim" and metrics["n_episodes"] == 8
+
+
+def test_latency_benchmark(teacher_run):
+    base, run_dir, _ = teacher_run
+    out = base / "bench"
+    run_recipe("benchmark", "part=latency", f"checkpoint={run_dir / 'teacher.pt'}", "budget=smoke",
+               "latency.repeats=2", "latency.warmup=1", "latency.nfes=[1,8]", f"hydra.run.dir={out}")
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["latency_ms_teacher_nfe8_b64"] > metrics["latency_ms_teacher_nfe1_b1"] > 0
+    assert "teacher_nfe8_success_rate" in metrics
+
+
+def test_wandb_logger_offline(tmp_path):
+    pytest.importorskip("wandb")
+    run_recipe("train_teacher", "budget=smoke", "logger=wandb", "eval.n_episodes=2", "optim.steps=3",
+               f"hydra.run.dir={tmp_path / 'run'}", f"cache_dir={tmp_path / 'cache'}", "progress=false",
+               env={"WANDB_MODE": "offline", "WANDB_DIR": str(tmp_path)})
+    assert list(tmp_path.rglob("offline-run-*")), "no offline W&B run written"
+
+
+def test_bad_override_fails_with_a_clear_message(tmp_path):
+    cmd = [sys.executable, str(ROOT / "recipes" / "benchmark.py"), "part=everything", f"hydra.run.dir={tmp_path}"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode != 0 and "part must be one of" in proc.stderr

@@ -7,6 +7,7 @@ import torch
 from tqdm.auto import tqdm
 
 from corde_envs.avoiding import N_MODES, AvoidingDemonstrator, AvoidingTask, DemoConfig
+from corde_envs.avoiding.model import avoiding_xml
 from corde_rl.data.dataset import demos_to_tensordict, load_dataset, save_dataset
 from corde_rl.data.replay import make_replay_buffer
 from corde_rl.metrics.entropy import task_entropy
@@ -33,7 +34,8 @@ def demo_config(data_cfg) -> DemoConfig:
 def get_demos(data_cfg, cache_dir: str | Path, progress: bool = True) -> tuple:
     """The demo dataset for ``data_cfg`` (generated once, then read from the cache) and its stats."""
     cfg = demo_config(data_cfg)
-    path = cache_path(cache_dir, "demos", vars(cfg))
+    # the scene (physics, geometry) is part of the key: demos replayed in another scene are stale
+    path = cache_path(cache_dir, "demos", vars(cfg), avoiding_xml())
     data_path, stats_path = path / "data", path / "stats.json"
     if not stats_path.exists():
         with tqdm(total=cfg.n_demos, desc="demos", disable=not progress) as bar:
@@ -76,17 +78,19 @@ def evaluate_over_seeds(policy: DiffusionPolicy, eval_cfg, device, nfe: int | No
     """Evaluates on every seed in ``eval_cfg.seeds``; returns (summary, per-seed metrics, results)."""
     nfe = int(nfe or eval_cfg.nfe)
     sampler = sampler or eval_cfg.sampler
+    warm = eval_cfg.get("warm_start")
     policy = policy.to(device).eval()
     per_seed, results = [], []
     for seed in tqdm(list(eval_cfg.seeds), desc=f"eval nfe={nfe}", mininterval=2.0):
         generator = torch.Generator(device=device).manual_seed(int(seed))
-        predict = lambda obs: policy.sample_chunk(obs.to(device), nfe=nfe, sampler=sampler,  # noqa: E731
-                                                  generator=generator)
-        res = evaluate_avoiding(predict, policy.n_obs_steps, policy.n_action_steps, policy.action_dim,
-                                n_episodes=int(eval_cfg.n_episodes), seed=int(seed), device=device)
+        predict = lambda obs, plan: policy.sample_chunk(  # noqa: E731
+            obs.to(device), nfe=nfe, sampler=sampler, generator=generator, warm_chunk=plan, warm_start=warm)
+        res = evaluate_avoiding(predict, policy.n_obs_steps, policy.n_action_steps, policy.horizon,
+                                policy.action_dim, n_episodes=int(eval_cfg.n_episodes), seed=int(seed),
+                                warm_start=warm is not None, device=device)
         per_seed.append(res.metrics() | {"seed": int(seed)})
         results.append(res)
-    summary = summarise(per_seed) | {"nfe": nfe, "sampler": sampler, "n_episodes": int(eval_cfg.n_episodes),
+    summary = summarise(per_seed) | {"nfe": nfe, "sampler": sampler, "warm_start": warm, "n_episodes": int(eval_cfg.n_episodes),
                                      "seeds": [int(s) for s in eval_cfg.seeds],
                                      "clipped_actions": int(sum(m["clipped_actions"] for m in per_seed))}
     return summary, per_seed, results

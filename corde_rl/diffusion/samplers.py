@@ -13,23 +13,37 @@ from corde_rl.diffusion.schedule import NoiseSchedule
 SAMPLERS = {"ancestral": 1.0, "ddim": 0.0}
 
 
-def sampling_timesteps(num_steps: int, nfe: int) -> list[int]:
-    if not 1 <= nfe <= num_steps:
-        raise ValueError(f"nfe must be in [1, {num_steps}] for a {num_steps}-step schedule, got {nfe}")
-    return [int(round(num_steps - i * num_steps / nfe)) - 1 for i in range(nfe)]
+def sampling_timesteps(num_steps: int, nfe: int, start: int | None = None) -> list[int]:
+    """``nfe`` steps from ``start`` (default: the last training step) down to 0, trailing spacing."""
+    top = num_steps if start is None else start + 1
+    if not 1 <= top <= num_steps:
+        raise ValueError(f"the start step must be in [0, {num_steps - 1}], got {start}")
+    if not 1 <= nfe <= top:
+        raise ValueError(f"nfe must be in [1, {top}] when starting at step {top - 1} of a {num_steps}-step "
+                         f"schedule, got {nfe}")
+    return [int(round(top - i * top / nfe)) - 1 for i in range(nfe)]
 
 
 @torch.no_grad()
 def sample(model: Callable[[torch.Tensor, torch.Tensor], torch.Tensor], schedule: NoiseSchedule,
            shape: tuple[int, ...], nfe: int, sampler: str = "ancestral", prediction_type: str = "epsilon",
            clip: float | None = 1.0, generator: torch.Generator | None = None,
-           device: torch.device | str = "cpu") -> torch.Tensor:
-    """Draws x0 of ``shape``; ``model(x_t, t)`` returns the prediction for a batch of t [shape[0]]."""
+           device: torch.device | str = "cpu", x_init: torch.Tensor | None = None,
+           t_start: int | None = None) -> torch.Tensor:
+    """Draws x0 of ``shape``; ``model(x_t, t)`` returns the prediction for a batch of t [shape[0]].
+
+    With ``x_init`` and ``t_start`` the chain starts from ``x_init`` noised to step ``t_start``
+    (SDEdit-style warm start) instead of pure noise, and the NFE steps span [t_start, 0].
+    """
     if sampler not in SAMPLERS:
         raise ValueError(f"unknown sampler '{sampler}', expected one of {sorted(SAMPLERS)}")
+    if (x_init is None) != (t_start is None):
+        raise ValueError("x_init and t_start must be given together")
     eta = SAMPLERS[sampler]
-    steps = sampling_timesteps(schedule.num_steps, nfe)
+    steps = sampling_timesteps(schedule.num_steps, nfe, t_start)
     x = torch.randn(shape, generator=generator, device=device)
+    if x_init is not None:
+        x = schedule.add_noise(x_init, x, torch.full(shape[:1], t_start, device=device, dtype=torch.long))
     for i, t_now in enumerate(steps):
         t_prev = steps[i + 1] if i + 1 < len(steps) else -1
         t = torch.full(shape[:1], t_now, device=device, dtype=torch.long)

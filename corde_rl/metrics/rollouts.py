@@ -56,16 +56,16 @@ def first_episodes(batch) -> tuple[np.ndarray, ...]:
     return success, collision, modes, first + 1, paths
 
 
-def evaluate_avoiding(predict_chunk, n_obs_steps: int, n_action_steps: int, action_dim: int = 2,
-                      n_episodes: int = 480, seed: int = 0, max_steps: int = MAX_STEPS,
+def evaluate_avoiding(predict_chunk, n_obs_steps: int, n_action_steps: int, horizon: int, action_dim: int = 2,
+                      n_episodes: int = 480, seed: int = 0, max_steps: int = MAX_STEPS, warm_start: bool = False,
                       device="cpu") -> RolloutResult:
-    """Runs ``n_episodes`` batched episodes of ``predict_chunk`` (obs history -> action chunk)."""
+    """Runs ``n_episodes`` batched episodes of ``predict_chunk(obs history, warm chunk or None)``."""
     import time
 
     env = make_avoiding_env(n_episodes, n_obs_steps, device=device, seed=seed, max_steps=max_steps)
-    env.append_transform(chunk_primer(n_action_steps, action_dim, device=device))
+    env.append_transform(chunk_primer(horizon, action_dim, device=device))
     env.set_seed(seed)
-    actor = ChunkedActor(predict_chunk, n_action_steps)
+    actor = ChunkedActor(predict_chunk, n_action_steps, warm_start=warm_start)
     collector = Collector(env, actor, frames_per_batch=n_episodes * max_steps, total_frames=n_episodes * max_steps,
                           device=device, trust_policy=True)
     start = time.perf_counter()

@@ -51,14 +51,28 @@ class DiffusionPolicy(nn.Module):
 
     @torch.no_grad()
     def sample_chunk(self, observation: torch.Tensor, nfe: int | None = None, sampler: str = "ancestral",
-                     generator: torch.Generator | None = None) -> torch.Tensor:
-        """Raw observation history [B, n_obs, O] -> raw action chunk [B, horizon, A]."""
+                     generator: torch.Generator | None = None, warm_chunk: torch.Tensor | None = None,
+                     warm_start: float | None = None) -> torch.Tensor:
+        """Raw observation history [B, n_obs, O] -> raw action chunk [B, horizon, A].
+
+        ``warm_chunk`` (raw [B, horizon, A], e.g. the unexecuted rest of the previous plan) with
+        ``warm_start`` in (0, 1]: start the reverse chain from that plan noised to the fraction
+        ``warm_start`` of the schedule; NFE counts the steps actually taken.
+        """
         self.check_observation(observation)
         obs = self.obs_normalizer.normalize(observation)
-        nfe = nfe or self.schedule.num_steps
+        steps = self.schedule.num_steps
+        nfe = nfe or steps
+        x_init = t_start = None
+        if warm_chunk is not None:
+            if warm_start is None or not 0.0 < warm_start <= 1.0:
+                raise ValueError(f"warm_start must be in (0, 1] with a warm_chunk, got {warm_start}")
+            x_init = self.action_normalizer.normalize(warm_chunk).clamp(-1, 1)
+            t_start = max(0, min(steps - 1, int(round(warm_start * steps)) - 1))
+            nfe = min(nfe, t_start + 1)
         x = sample(lambda x_t, t: self(x_t, obs, t), self.schedule, (obs.shape[0], self.horizon, self.action_dim),
                    nfe=nfe, sampler=sampler, prediction_type=self.prediction_type, clip=self.clip_sample,
-                   generator=generator, device=obs.device)
+                   generator=generator, device=obs.device, x_init=x_init, t_start=t_start)
         return self.action_normalizer.unnormalize(x)
 
     def predict_action(self, observation: torch.Tensor, **kwargs) -> tuple[torch.Tensor, torch.Tensor]:

@@ -5,7 +5,7 @@ from corde_envs.avoiding.geometry import OBSTACLES, PHYSICS_DT, ROD_RADIUS
 
 # Position servo per axis: kp / kv critically damped for the rod's mass.
 ROD_MASS = 1.0
-SERVO_KP = 1000.0
+SERVO_KP = 10000.0
 SERVO_KV = 2.0 * (SERVO_KP * ROD_MASS) ** 0.5
 
 

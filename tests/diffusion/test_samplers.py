@@ -65,3 +65,19 @@ def test_add_noise_matches_marginal():
     ab = schedule.alpha_bar(torch.tensor(40))
     assert x.mean().item() == pytest.approx(ab.sqrt().item(), abs=0.01)
     assert x.var().item() == pytest.approx((1 - ab).item(), abs=0.01)
+
+
+def test_warm_start_keeps_low_noise_starts_and_forgets_high_noise_ones():
+    schedule = NoiseSchedule(64)
+    model = exact_eps_for_gaussian(schedule, torch.tensor(0.0), torch.tensor(1.0))
+    x_init = torch.linspace(-0.9, 0.9, 10)[:, None]
+    g = lambda: torch.Generator().manual_seed(3)  # noqa: E731
+    near = sample(model, schedule, (10, 1), 3, "ddim", x_init=x_init, t_start=2, generator=g())
+    noise_std = (1 - schedule.alpha_bar(torch.tensor(2))).sqrt()
+    assert (near - x_init).abs().max() < 4 * noise_std < 0.5
+    far_a = sample(model, schedule, (10, 1), 8, "ddim", x_init=x_init, t_start=63, generator=g())
+    far_b = sample(model, schedule, (10, 1), 8, "ddim", x_init=-x_init, t_start=63, generator=g())
+    assert (far_a - far_b).abs().max() < 0.01  # alpha-bar at step 63 is ~2e-7: the start is forgotten
+    assert sampling_timesteps(64, 13, start=12) == list(range(12, -1, -1))
+    with pytest.raises(ValueError, match="together"):
+        sample(model, schedule, (1, 1), 1, "ddim", x_init=x_init[:1])

@@ -1,0 +1,70 @@
+"""TensorDict wrappers for the router, the evidence scorer and the posterior fuser."""
+import torch
+from tensordict.nn import TensorDictModule
+from torch import nn
+
+from corde_rl.corde.evidence import log_evidence
+from corde_rl.corde.posterior import fuse_posterior
+from corde_rl.nets.router import RouterNet
+
+
+class _RouterHead(nn.Module):
+    def __init__(self, net: nn.Module, encode=None):
+        super().__init__()
+        self.net, self.encode = net, encode
+
+    def forward(self, observation: torch.Tensor):
+        features = self.encode(observation) if self.encode is not None else observation
+        logits = self.net(features)
+        return logits, torch.softmax(logits, -1)
+
+
+class Router(TensorDictModule):
+    """observation -> router_logits [B, K], router_probs [B, K]. ``encode`` maps the raw history
+    to the features the net reads (e.g. the teacher's ``encode_observation``)."""
+
+    def __init__(self, net: RouterNet, encode=None, in_keys=("observation",),
+                 out_keys=("router_logits", "router_probs")):
+        super().__init__(_RouterHead(net, encode), in_keys=list(in_keys), out_keys=list(out_keys))
+
+
+class EvidenceNet(nn.Module):
+    def __init__(self, temperature: float = 0.1):
+        super().__init__()
+        if temperature <= 0:
+            raise ValueError(f"the evidence temperature must be > 0, got {temperature}")
+        self.temperature = temperature
+
+    def forward(self, teacher_eps, expert_eps, router_probs):
+        return log_evidence(teacher_eps.detach(), expert_eps.detach(), router_probs.detach(), self.temperature)
+
+
+class EvidenceScorer(TensorDictModule):
+    """teacher_eps, expert_eps, router_probs -> log_evidence [B, K] (normalised, no gradient)."""
+
+    def __init__(self, temperature: float = 0.1, in_keys=("teacher_eps", "expert_eps", "router_probs"),
+                 out_keys=("log_evidence",)):
+        super().__init__(EvidenceNet(temperature), in_keys=list(in_keys), out_keys=list(out_keys))
+
+
+class PosteriorNet(nn.Module):
+    """q* from the closed form with λ(o) = λ_max γ(o)."""
+
+    def __init__(self, lambda_max: float = 4.0):
+        super().__init__()
+        if lambda_max < 0:
+            raise ValueError(f"lambda_max must be >= 0, got {lambda_max}")
+        self.lambda_max = lambda_max
+
+    def forward(self, log_evidence, struct_prior, concept_confidence):
+        lam = self.lambda_max * concept_confidence
+        log_prior = torch.log(struct_prior.clamp_min(0))
+        return fuse_posterior(log_evidence, log_prior, lam).exp(), lam
+
+
+class PosteriorFuser(TensorDictModule):
+    """log_evidence, struct_prior, concept_confidence -> responsibility [B, K], guidance_lambda [B]."""
+
+    def __init__(self, lambda_max: float = 4.0, in_keys=("log_evidence", "struct_prior", "concept_confidence"),
+                 out_keys=("responsibility", "guidance_lambda")):
+        super().__init__(PosteriorNet(lambda_max), in_keys=list(in_keys), out_keys=list(out_keys))

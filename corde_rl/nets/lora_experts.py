@@ -1,0 +1,81 @@
+"""K experts sharing one frozen denoiser trunk, differing only by LoRA adapters."""
+import contextlib
+import copy
+
+import torch
+from torch import nn
+
+from corde_rl.nets.attention import Attention, FeedForward
+from corde_rl.nets.lora import BatchedLoRALinear
+
+ATTENTION_PROJECTIONS = ("q", "k", "v", "out")
+MLP_PROJECTIONS = ("fc1", "fc2")
+
+
+class LoRAExperts(nn.Module):
+    """Wraps a deep copy of ``trunk`` (frozen); LoRA on every attention projection, optionally the MLPs.
+
+    ``forward(noisy_action [B, H, A], observation [B, n, O], timestep [B])`` returns every
+    expert's prediction [B, K, H, A] in one batched pass; ``forward_routed(..., expert_index
+    [B, k])`` only the selected experts' [B, k, H, A].
+    """
+
+    def __init__(self, trunk: nn.Module, n_experts: int, rank: int = 4, alpha: float = 8.0,
+                 lora_mlp: bool = False, init_b_std: float = 0.0):
+        super().__init__()
+        if n_experts < 1:
+            raise ValueError(f"n_experts (K) must be >= 1, got {n_experts}")
+        self.n_experts = n_experts
+        self.trunk = copy.deepcopy(trunk).requires_grad_(False)
+        targets = [(m, ATTENTION_PROJECTIONS) for m in self.trunk.modules() if isinstance(m, Attention)]
+        if lora_mlp:
+            targets += [(m, MLP_PROJECTIONS) for m in self.trunk.modules() if isinstance(m, FeedForward)]
+        if not targets:
+            raise ValueError(f"{type(trunk).__name__} has no attention layers to put LoRA on")
+        self.lora_layers = []
+        for module, names in targets:
+            for name in names:
+                layer = BatchedLoRALinear(getattr(module, name), n_experts, rank, alpha, init_b_std)
+                setattr(module, name, layer)
+                self.lora_layers.append(layer)
+
+    def lora_parameters(self):
+        for layer in self.lora_layers:
+            yield layer.lora_a
+            yield layer.lora_b
+
+    @contextlib.contextmanager
+    def routing(self, expert_index: torch.Tensor | None):
+        for layer in self.lora_layers:
+            layer.expert_index = expert_index
+        try:
+            yield
+        finally:
+            for layer in self.lora_layers:
+                layer.expert_index = None
+
+    def merge(self) -> None:
+        for layer in self.lora_layers:
+            layer.merge()
+
+    def unmerge(self) -> None:
+        for layer in self.lora_layers:
+            layer.unmerge()
+
+    def forward(self, noisy_action: torch.Tensor, observation: torch.Tensor, timestep: torch.Tensor) -> torch.Tensor:
+        k = self.n_experts
+        expand = lambda x: x.unsqueeze(0).expand(k, *x.shape)  # noqa: E731
+        with self.routing(None):
+            out = self.trunk(expand(noisy_action), expand(observation), expand(timestep))
+        return out.movedim(0, 1)
+
+    def forward_routed(self, noisy_action: torch.Tensor, observation: torch.Tensor, timestep: torch.Tensor,
+                       expert_index: torch.Tensor) -> torch.Tensor:
+        b, top = expert_index.shape
+        if expert_index.min() < 0 or expert_index.max() >= self.n_experts:
+            raise ValueError(f"expert_index must be in [0, {self.n_experts}), got range "
+                             f"[{int(expert_index.min())}, {int(expert_index.max())}]")
+        rep = lambda x: x.unsqueeze(1).expand(b, top, *x.shape[1:]).reshape(b * top, *x.shape[1:])  # noqa: E731
+        with self.routing(expert_index.reshape(-1)):
+            out = self.trunk(rep(noisy_action), rep(observation), rep(timestep))
+        return out.reshape(b, top, *out.shape[1:])

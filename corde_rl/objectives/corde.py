@@ -1,0 +1,66 @@
+"""CoRDELoss: the M-step losses for the experts and the router.
+
+loss_expert = E[ sum_z q*(z) ||eps_T - eps_z||^2 ]   (+ data_weight * E[ sum_z q*(z) ||eps - eps_z||^2 ])
+loss_router = E[ KL(q* || q_psi) ]
+q* is detached in both; the expert term never reaches the router (its inputs are the expert
+and teacher predictions only) and the router term never reaches the experts.
+"""
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import dispatch
+from torchrl.objectives import LossModule
+
+
+class CoRDELoss(LossModule):
+    """Examples:
+        >>> td = TensorDict({"responsibility": torch.full((4, 3), 1 / 3), "expert_eps": torch.randn(4, 3, 8, 2),
+        ...                  "teacher_eps": torch.randn(4, 8, 2), "router_logits": torch.zeros(4, 3)}, [4])
+        >>> sorted(CoRDELoss()(td).keys())
+        ['loss_expert', 'loss_router']
+    """
+
+    @dataclass
+    class _AcceptedKeys:
+        responsibility: str = "responsibility"
+        expert_eps: str = "expert_eps"
+        teacher_eps: str = "teacher_eps"
+        router_logits: str = "router_logits"
+        noise: str = "noise"
+
+    default_keys = _AcceptedKeys
+    out_keys = ["loss_expert", "loss_router"]
+
+    def __init__(self, data_weight: float = 0.0):
+        super().__init__()
+        if data_weight < 0:
+            raise ValueError(f"data_weight must be >= 0, got {data_weight}")
+        self.data_weight = data_weight
+
+    def _forward_value_estimator_keys(self, **kwargs) -> None:
+        pass
+
+    @property
+    def in_keys(self):
+        keys = [self.tensor_keys.responsibility, self.tensor_keys.expert_eps, self.tensor_keys.teacher_eps,
+                self.tensor_keys.router_logits]
+        return keys + ([self.tensor_keys.noise] if self.data_weight else [])
+
+    @dispatch
+    def forward(self, tensordict: TensorDictBase) -> TensorDict:
+        q = tensordict.get(self.tensor_keys.responsibility).detach()
+        expert_eps = tensordict.get(self.tensor_keys.expert_eps)
+        teacher_eps = tensordict.get(self.tensor_keys.teacher_eps).detach()
+        if expert_eps.shape[:2] != q.shape:
+            raise ValueError(f"'{self.tensor_keys.expert_eps}' has shape {list(expert_eps.shape)}, "
+                             f"expected [B, K, ...] with [B, K] = {list(q.shape)}")
+        per_expert = (expert_eps - teacher_eps.unsqueeze(1)).pow(2).flatten(2).mean(-1)
+        loss_expert = (q * per_expert).sum(-1).mean()
+        if self.data_weight:
+            noise = tensordict.get(self.tensor_keys.noise).detach()
+            data = (expert_eps - noise.unsqueeze(1)).pow(2).flatten(2).mean(-1)
+            loss_expert = loss_expert + self.data_weight * (q * data).sum(-1).mean()
+        log_router = torch.log_softmax(tensordict.get(self.tensor_keys.router_logits), -1)
+        loss_router = (torch.special.xlogy(q, q) - q * log_router).sum(-1).mean()
+        return TensorDict({"loss_expert": loss_expert, "loss_router": loss_router}, batch_size=[])

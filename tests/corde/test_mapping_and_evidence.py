@@ -1,0 +1,40 @@
+import torch
+
+from corde_rl.corde.evidence import log_evidence
+from corde_rl.corde.mapping import mapping_target, mapping_update, soft_counts
+
+
+def test_mapping_update_equals_hand_computation():
+    concept_probs = torch.tensor([[1.0, 0.0], [0.5, 0.5], [0.0, 1.0]])
+    responsibility = torch.tensor([[0.9, 0.1, 0.0], [0.2, 0.2, 0.6], [0.0, 0.5, 0.5]])
+    counts = soft_counts(concept_probs, responsibility)
+    # N[0] = 1*(.9,.1,0) + .5*(.2,.2,.6) = (1.0, .2, .3); N[1] = .5*(.2,.2,.6) + (0,.5,.5) = (.1,.6,.8)
+    assert torch.allclose(counts, torch.tensor([[1.0, 0.2, 0.3], [0.1, 0.6, 0.8]]))
+    target = mapping_target(counts, alpha=0.5)
+    assert torch.allclose(target[0], torch.tensor([1.5, 0.7, 0.8]) / 3.0)
+    mapping = torch.full((2, 3), 1 / 3)
+    new = mapping_update(mapping, counts, alpha=0.5, eta=0.1)
+    assert torch.allclose(new, 0.9 * mapping + 0.1 * target)
+    assert torch.allclose(new.sum(-1), torch.ones(2)) and (new > 0).all()
+
+
+def test_counts_are_additive_over_shards():
+    torch.manual_seed(0)
+    cp = torch.softmax(torch.randn(64, 4), -1)
+    q = torch.softmax(torch.randn(64, 8), -1)
+    whole = soft_counts(cp, q)
+    shards = sum(soft_counts(cp[i::4], q[i::4]) for i in range(4))  # what all_reduce(SUM) computes
+    assert torch.allclose(whole, shards, atol=1e-6)
+
+
+def test_evidence_prefers_the_expert_closest_to_the_teacher():
+    teacher = torch.zeros(2, 4, 2)
+    experts = torch.stack([torch.full((2, 4, 2), v) for v in (0.0, 0.5, 1.0)], dim=1)
+    router = torch.full((2, 3), 1 / 3)
+    log_r = log_evidence(teacher, experts, router, temperature=0.25)
+    # errors 0, .25, 1 per entry -> logits 0, -1, -4
+    want = torch.log_softmax(torch.tensor([0.0, -1.0, -4.0]), -1)
+    assert torch.allclose(log_r[0], want, atol=1e-6)
+    # the router's probabilities multiply in
+    biased = log_evidence(teacher, experts, torch.tensor([[0.1, 0.1, 0.8]] * 2), temperature=0.25)
+    assert torch.allclose(biased[0], torch.log_softmax(want + torch.log(torch.tensor([0.1, 0.1, 0.8])), -1))

@@ -1,0 +1,89 @@
+import pytest
+import torch
+from tensordict import TensorDict
+from torch import nn
+
+from corde_rl.modules.concept_prior import ConceptPriorNet
+from corde_rl.modules.pipeline import make_corde_pipeline
+from corde_rl.nets.lora_experts import LoRAExperts
+from corde_rl.nets.router import RouterNet
+from corde_rl.objectives.corde import CoRDELoss
+from corde_rl.policies import DiffusionPolicy
+
+K, C = 4, 3
+
+
+class ToyEncoder(nn.Module):
+    n_concepts = C
+
+    def __init__(self):
+        super().__init__()
+        self.proj = nn.Linear(8, C)
+
+    def forward(self, observation):
+        return torch.softmax(3 * self.proj(observation.flatten(-2)), -1)
+
+
+def build(lambda_max=2.0):
+    teacher = DiffusionPolicy(4, 2, horizon=8, n_obs_steps=2, n_action_steps=4, num_diffusion_steps=16,
+                              denoiser={"kind": "transformer", "d_model": 32, "n_layers": 1, "n_heads": 2})
+    teacher.set_normalizers(torch.randn(100, 4), torch.randn(100, 2))
+    prior = ConceptPriorNet(ToyEncoder(), C, K, init_noise=0.5)
+    experts = LoRAExperts(teacher.denoiser, K, rank=2, init_b_std=0.02)
+    router = RouterNet(4, 2, K, hidden=16)
+    return teacher, prior, experts, router, make_corde_pipeline(teacher, prior, experts, router, lambda_max, 0.1)
+
+
+def batch(b=6):
+    return TensorDict({"observation": torch.randn(b, 2, 4), "action": torch.randn(b, 8, 2)}, [b])
+
+
+def test_key_contract_shapes_and_simplex():
+    *_, pipe = build()
+    td = pipe(batch())
+    shapes = {"concept_probs": (6, C), "concept_confidence": (6,), "struct_prior": (6, K),
+              "router_logits": (6, K), "router_probs": (6, K), "timestep": (6,), "noisy_action": (6, 8, 2),
+              "teacher_eps": (6, 8, 2), "expert_eps": (6, K, 8, 2), "log_evidence": (6, K),
+              "responsibility": (6, K), "guidance_lambda": (6,)}
+    for key, shape in shapes.items():
+        assert tuple(td[key].shape) == shape, key
+    for key in ("concept_probs", "struct_prior", "router_probs", "responsibility"):
+        assert torch.allclose(td[key].sum(-1), torch.ones(6), atol=1e-5), key
+    assert torch.allclose(td["guidance_lambda"], 2.0 * td["concept_confidence"])
+
+
+def test_gradient_flow():
+    teacher, prior, experts, router, pipe = build()
+    loss = CoRDELoss()(pipe(batch()))
+    loss["loss_expert"].backward(retain_graph=True)
+    assert all(p.grad is None or p.grad.abs().sum() == 0 for p in router.parameters())
+    assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in experts.lora_parameters())
+    for p in experts.lora_parameters():
+        p.grad = None
+    loss["loss_router"].backward()
+    assert all(p.grad is not None for p in router.parameters())
+    assert all(p.grad is None for p in experts.lora_parameters())
+    frozen = list(teacher.parameters()) + [p for n, p in experts.named_parameters() if "lora" not in n]
+    assert all(p.grad is None for p in frozen) and all(not p.requires_grad for p in prior.encoder.parameters())
+
+
+def test_router_loss_is_kl_and_expert_loss_is_weighted_mse():
+    q = torch.tensor([[0.7, 0.3], [0.5, 0.5]])
+    logits = torch.tensor([[0.0, 1.0], [2.0, 0.0]])
+    expert = torch.stack([torch.zeros(2, 3), torch.ones(2, 3)], 1)
+    td = TensorDict({"responsibility": q, "expert_eps": expert, "teacher_eps": torch.zeros(2, 3),
+                     "router_logits": logits}, [2])
+    out = CoRDELoss()(td)
+    log_p = torch.log_softmax(logits, -1)
+    assert torch.allclose(out["loss_router"], (q * (q.log() - log_p)).sum(-1).mean())
+    assert torch.allclose(out["loss_expert"], torch.tensor((0.3 + 0.5) / 2))
+
+
+def test_bad_settings_fail_at_construction():
+    teacher, prior, experts, router, _ = build()
+    with pytest.raises(ValueError, match="lambda_max must be >= 0"):
+        make_corde_pipeline(teacher, prior, experts, router, -1.0, 0.1)
+    with pytest.raises(ValueError, match=r"encoder has C=3 concepts but P_CE was given C=5"):
+        ConceptPriorNet(ToyEncoder(), 5, K)
+    with pytest.raises(ValueError, match="K=4 experts but the ensemble has K=2"):
+        make_corde_pipeline(teacher, prior, LoRAExperts(teacher.denoiser, 2, rank=2), router, 1.0, 0.1)

@@ -43,15 +43,35 @@ def get_demos(data_cfg, cache_dir: str | Path, progress: bool = True) -> tuple:
         td = demos_to_tensordict(demos)
         path.mkdir(parents=True, exist_ok=True)
         save_dataset(td, data_path)
-        modes = [d["mode"] for d in demos]
         lengths = [len(d["action"]) for d in demos]
-        stats = {"n_demos": len(demos), "n_steps": int(td.batch_size[0]), "modes_present": len(set(modes)),
-                 "demo_mode_entropy": task_entropy(modes, N_MODES), "demo_success_rate": 1.0,
+        success, modes = replay_demos(td)
+        stats = {"n_demos": len(demos), "n_steps": int(td.batch_size[0]), "modes_present": len(set(modes.tolist())),
+                 "demo_mode_entropy": task_entropy(modes[success], N_MODES),
+                 "demo_success_rate": float(success.mean()),
+                 "demo_mode_matches_label": float((modes == np.array([d["mode"] for d in demos])).mean()),
                  "demo_length_min": min(lengths), "demo_length_max": max(lengths),
                  "demo_length_mean": float(np.mean(lengths)), "path": str(data_path)}
         stats_path.write_text(json.dumps(stats, indent=2))
     stats = json.loads(stats_path.read_text())
     return load_dataset(data_path, AvoidingTask.obs_dim, AvoidingTask.action_dim), stats
+
+
+def replay_demos(dataset) -> tuple[np.ndarray, np.ndarray]:
+    """Replays every episode's actions in a fresh task: (success [E], 9-bit mode [E])."""
+    episode = dataset["episode"].numpy()
+    starts = np.flatnonzero(np.r_[True, episode[1:] != episode[:-1]])
+    ends = np.r_[starts[1:], len(episode)]
+    actions = dataset["action"].numpy()
+    task = AvoidingTask(len(starts))
+    task.reset()
+    success = np.zeros(len(starts), dtype=bool)
+    done = np.zeros(len(starts), dtype=bool)
+    for t in range(int((ends - starts).max())):
+        step = np.stack([actions[min(s + t, e - 1)] for s, e in zip(starts, ends)])
+        res = task.step(step)
+        success |= res.success & ~done
+        done |= res.success | res.collision | res.truncated
+    return success, task.modes.modes()
 
 
 def make_teacher(cfg, obs_dim: int, action_dim: int) -> DiffusionPolicy:

@@ -59,6 +59,14 @@ class DiffusionPolicy(nn.Module):
         ``warm_start`` in (0, 1]: start the reverse chain from that plan noised to the fraction
         ``warm_start`` of the schedule; NFE counts the steps actually taken.
         """
+        return self.sample_with(self, observation, nfe, sampler, generator, warm_chunk, warm_start)
+
+    @torch.no_grad()
+    def sample_with(self, model, observation: torch.Tensor, nfe: int | None = None, sampler: str = "ancestral",
+                    generator: torch.Generator | None = None, warm_chunk: torch.Tensor | None = None,
+                    warm_start: float | None = None) -> torch.Tensor:
+        """``sample_chunk`` with another predictor ``model(noisy_action, obs_norm, timestep)`` (e.g.
+        a routed mixture of experts) in place of this policy's denoiser; same schedule, normalisers."""
         self.check_observation(observation)
         obs = self.obs_normalizer.normalize(observation)
         steps = self.schedule.num_steps
@@ -70,7 +78,7 @@ class DiffusionPolicy(nn.Module):
             x_init = self.action_normalizer.normalize(warm_chunk).clamp(-1, 1)
             t_start = max(0, min(steps - 1, int(round(warm_start * steps)) - 1))
             nfe = min(nfe, t_start + 1)
-        x = sample(lambda x_t, t: self(x_t, obs, t), self.schedule, (obs.shape[0], self.horizon, self.action_dim),
+        x = sample(lambda x_t, t: model(x_t, obs, t), self.schedule, (obs.shape[0], self.horizon, self.action_dim),
                    nfe=nfe, sampler=sampler, prediction_type=self.prediction_type, clip=self.clip_sample,
                    generator=generator, device=obs.device, x_init=x_init, t_start=t_start)
         return self.action_normalizer.unnormalize(x)

@@ -3,5 +3,5 @@ seeds: [0, 1, 2]
 nfe: 64               # the teacher's default: every training step, ancestral
 sampler: ancestral    # ancestral (SDE) or ddim (ODE)
 plot: true
-warm_start: 0.2       # replans start from the rest of the previous plan noised to 20% of the schedule
+warm_start: 0.3       # replans start from the rest of the previous plan noised to 30% of the schedule
                       # (SDEdit-style; keeps consecutive chunks in one mode); null: every plan from noise

@@ -1,0 +1,1 @@
+"""Label-free concept encoders p(c|o), trained on demonstrations alone, then frozen."""

@@ -99,18 +99,22 @@ def evaluate_over_seeds(policy: DiffusionPolicy, eval_cfg, device, nfe: int | No
     nfe = int(nfe or eval_cfg.nfe)
     sampler = sampler or eval_cfg.sampler
     warm = eval_cfg.get("warm_start")
+    n_action_steps = int(eval_cfg.get("n_action_steps") or policy.n_action_steps)
+    if not 1 <= n_action_steps <= policy.horizon:
+        raise ValueError(f"eval.n_action_steps must be in [1, horizon={policy.horizon}], got {n_action_steps}")
     policy = policy.to(device).eval()
     per_seed, results = [], []
     for seed in tqdm(list(eval_cfg.seeds), desc=f"eval nfe={nfe}", mininterval=2.0):
         generator = torch.Generator(device=device).manual_seed(int(seed))
         predict = lambda obs, plan: policy.sample_chunk(  # noqa: E731
             obs.to(device), nfe=nfe, sampler=sampler, generator=generator, warm_chunk=plan, warm_start=warm)
-        res = evaluate_avoiding(predict, policy.n_obs_steps, policy.n_action_steps, policy.horizon,
+        res = evaluate_avoiding(predict, policy.n_obs_steps, n_action_steps, policy.horizon,
                                 policy.action_dim, n_episodes=int(eval_cfg.n_episodes), seed=int(seed),
                                 warm_start=warm is not None, device=device)
         per_seed.append(res.metrics() | {"seed": int(seed)})
         results.append(res)
-    summary = summarise(per_seed) | {"nfe": nfe, "sampler": sampler, "warm_start": warm, "n_episodes": int(eval_cfg.n_episodes),
+    summary = summarise(per_seed) | {"nfe": nfe, "sampler": sampler, "warm_start": warm,
+                                     "n_action_steps": n_action_steps, "n_episodes": int(eval_cfg.n_episodes),
                                      "seeds": [int(s) for s in eval_cfg.seeds],
                                      "clipped_actions": int(sum(m["clipped_actions"] for m in per_seed))}
     return summary, per_seed, results

@@ -69,8 +69,9 @@ class AutoCGPLoss(nn.Module):
     def forward(self, observation, action_norm, goal) -> dict:
         enc = self.encoder
         keys = enc.keys(observation)
-        probs = torch.softmax(keys @ enc.codebook.T / enc.tau, dim=-1)
-        code = probs @ enc.codebook
+        codebook = enc.codebook.clone()  # the EMA update below must not touch this graph
+        probs = torch.softmax(keys @ codebook.T / enc.tau, dim=-1)
+        code = probs @ codebook
         state = enc.normalize(observation[:, -1])
         ctx = torch.cat([code, state], -1)
         losses = {

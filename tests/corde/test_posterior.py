@@ -80,3 +80,19 @@ def test_confidence_and_structural_prior():
     prior = structural_prior(probs, mapping)
     assert torch.allclose(prior[0], mapping[0]) and torch.allclose(prior.sum(-1), torch.ones(3))
     assert torch.allclose(prior[2], torch.tensor([0.45, 0.55]))
+
+
+def test_theorem2_mixture_error_is_bounded_by_weighted_expert_errors():
+    torch.manual_seed(0)
+    teacher = torch.randn(64, 16, 2)
+    experts = teacher[:, None] + torch.randn(64, 8, 16, 2) * torch.rand(64, 8, 1, 1)
+    q = torch.softmax(torch.randn(64, 8) * 3, -1)
+    mixture = (q[..., None, None] * experts).sum(1)
+    lhs = (teacher - mixture).pow(2).flatten(1).sum(-1)
+    rhs = (q * (teacher[:, None] - experts).pow(2).flatten(2).sum(-1)).sum(-1)
+    assert (lhs <= rhs + 1e-5).all()
+    # equality when every expert makes the same error
+    same = teacher[:, None] + torch.ones(64, 8, 16, 2) * 0.3
+    mix = (q[..., None, None] * same).sum(1)
+    assert torch.allclose((teacher - mix).pow(2).flatten(1).sum(-1),
+                          (q * (teacher[:, None] - same).pow(2).flatten(2).sum(-1)).sum(-1), atol=1e-4)

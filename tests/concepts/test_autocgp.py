@@ -1,0 +1,49 @@
+import torch
+
+from corde_rl.concepts.autocgp import AutoCGPEncoder, AutoCGPLoss
+
+
+def two_phase_data(n=512):
+    """Two behaviours told apart by the state: below y = 0 move right, above it move up."""
+    y = torch.rand(n) * 2 - 1
+    x = torch.rand(n) * 2 - 1
+    obs = torch.stack([x, y], -1)[:, None].repeat(1, 2, 1)
+    right = torch.tensor([1.0, 0.0]).expand(n, 4, 2)
+    up = torch.tensor([0.0, 1.0]).expand(n, 4, 2)
+    action = torch.where((y < 0)[:, None, None], right, up)
+    goal = obs[:, -1] + action.sum(1) * 0.1
+    return obs, action, goal, (y >= 0).long()
+
+
+def test_learns_concepts_that_follow_the_behaviour_and_stay_in_use():
+    torch.manual_seed(0)
+    obs, action, goal, phase = two_phase_data()
+    enc = AutoCGPEncoder(obs_dim=2, n_obs_steps=2, n_concepts=4, d_model=32, n_layers=1, n_heads=2)
+    enc.set_normalizer(obs)
+    loss = AutoCGPLoss(enc, action_dim=2, horizon=4, obs_dim=2)
+    opt = torch.optim.Adam([p for p in loss.parameters() if p.requires_grad], 3e-3)
+    for _ in range(300):
+        parts = loss(obs, action, goal)
+        opt.zero_grad()
+        sum(parts.values()).backward()
+        opt.step()
+    enc.eval()
+    with torch.no_grad():
+        probs = enc(obs)
+    assert torch.allclose(probs.sum(-1), torch.ones(len(obs)), atol=1e-5)
+    hard = probs.argmax(-1)
+    # no concept is shared by the two behaviours (a concept may split one behaviour)
+    for c in hard.unique():
+        share = phase[hard == c].float().mean()
+        assert max(share, 1 - share) >= 0.9, f"concept {int(c)} mixes the behaviours ({share:.2f})"
+    assert len(hard.unique()) >= 2
+    assert probs.max(-1).values.mean() > 0.6  # confident assignments
+
+
+def test_frozen_encoder_has_no_trainable_state_in_the_prior():
+    from corde_rl.modules.concept_prior import ConceptPriorNet
+
+    enc = AutoCGPEncoder(obs_dim=2, n_obs_steps=2, n_concepts=3, d_model=16, n_layers=1, n_heads=2)
+    prior = ConceptPriorNet(enc, 3, 5)
+    prior.train()
+    assert not enc.training and not any(p.requires_grad for p in enc.parameters())

@@ -45,6 +45,17 @@ def test_demos_are_cached_by_config(teacher_run):
     assert len(list((base / "cache" / "demos").iterdir())) == 1
 
 
+def test_make_demos_reuses_the_cache_and_draws_the_demos(teacher_run):
+    base, _, _ = teacher_run
+    out = base / "demos_run"
+    proc = run_recipe("make_demos", "budget=smoke", f"cache_dir={base / 'cache'}", f"hydra.run.dir={out}",
+                      "progress=false")
+    stats = json.loads((out / "metrics.json").read_text())
+    assert stats["n_demos"] == 48 and stats["demo_success_rate"] == 1.0
+    assert (out / "demos.png").stat().st_size > 1000
+    assert len(list((base / "cache" / "demos").iterdir())) == 1 and "demo_mode_entropy" in proc.stdout
+
+
 def test_evaluate_recipe_on_the_checkpoint(teacher_run):
     base, run_dir, _ = teacher_run
     out = base / "eval"

@@ -22,7 +22,7 @@ class AutoCGPEncoder(nn.Module):
         self.obs_in = nn.Linear(obs_dim, d_model)
         self.pos = nn.Parameter(torch.randn(n_obs_steps, d_model) * 0.02)
         layer = nn.TransformerEncoderLayer(d_model, n_heads, 4 * d_model, dropout=0.0, batch_first=True, norm_first=True)
-        self.encoder = nn.TransformerEncoder(layer, n_layers)
+        self.encoder = nn.TransformerEncoder(layer, n_layers, enable_nested_tensor=False)
         self.key = nn.Linear(d_model, d_model)
         self.register_buffer("codebook", F.normalize(torch.randn(n_concepts, d_model), dim=-1))
         self.register_buffer("low", -torch.ones(obs_dim))

@@ -78,3 +78,21 @@ def test_non_finite_action_is_rejected():
         assert "rows [0]" in str(err)
     else:
         raise AssertionError("NaN action accepted")
+
+
+def test_normalization_transform_matches_the_policy_normalisers():
+    from torchrl.envs import TransformedEnv
+
+    from corde_rl.data.normalizer import Normalizer
+    from corde_rl.envs import normalization
+
+    obs_norm = Normalizer.fit(torch.tensor([[0.2, -0.3, 0.2, -0.3], [0.8, 0.4, 0.8, 0.4]]))
+    act_norm = Normalizer.fit(torch.tensor([[-0.02, -0.01], [0.02, 0.015]]))
+    env = TransformedEnv(AvoidingEnv(1), normalization(obs_norm, act_norm))
+    td = env.reset()
+    raw = torch.tensor([[*START_XY, *START_XY]], dtype=torch.float32)
+    assert torch.allclose(td["observation"], obs_norm.normalize(raw), atol=1e-6)
+    # a normalised action of +1 in y is the top of the fitted action range: +0.015 m
+    env.step(td.set("action", torch.tensor([[0.0, 1.0]])))
+    assert abs(env.base_env.task.desired[0, 1] - (START_XY[1] + 0.015)) < 1e-6
+    assert abs(env.base_env.task.desired[0, 0] - START_XY[0]) < 1e-6

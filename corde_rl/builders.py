@@ -1,5 +1,6 @@
 """Builders shared by the recipes: device, demonstrations, policies, replay buffers, evaluation."""
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +39,7 @@ def get_demos(data_cfg, cache_dir: str | Path, progress: bool = True) -> tuple:
     path = cache_path(cache_dir, "demos", vars(cfg), avoiding_xml())
     data_path, stats_path = path / "data", path / "stats.json"
     if not stats_path.exists():
+        shutil.rmtree(path, ignore_errors=True)  # an interrupted earlier write, never a finished one
         with tqdm(total=cfg.n_demos, desc="demos", disable=not progress) as bar:
             demos = AvoidingDemonstrator(cfg).generate(progress=bar)
         td = demos_to_tensordict(demos)
@@ -45,7 +47,7 @@ def get_demos(data_cfg, cache_dir: str | Path, progress: bool = True) -> tuple:
         save_dataset(td, data_path)
         lengths = [len(d["action"]) for d in demos]
         success, modes = replay_demos(td)
-        stats = {"n_demos": len(demos), "n_steps": int(td.batch_size[0]), "modes_present": len(set(modes.tolist())),
+        stats = {"n_demos": len(demos), "n_steps": int(td.batch_size[0]), "modes_present": len(set(modes[success].tolist())),
                  "demo_mode_entropy": task_entropy(modes[success], N_MODES),
                  "demo_success_rate": float(success.mean()),
                  "demo_mode_matches_label": float((modes == np.array([d["mode"] for d in demos])).mean()),

@@ -3,6 +3,7 @@
 One collector batch holds ``max_steps`` steps of every env; the first episode of each
 env is scored (later episodes, begun by the collector's automatic resets, are ignored).
 """
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,8 +61,6 @@ def evaluate_avoiding(predict_chunk, n_obs_steps: int, n_action_steps: int, hori
                       n_episodes: int = 480, seed: int = 0, max_steps: int = MAX_STEPS, warm_start: bool = False,
                       device="cpu") -> RolloutResult:
     """Runs ``n_episodes`` batched episodes of ``predict_chunk(obs history, warm chunk or None)``."""
-    import time
-
     env = make_avoiding_env(n_episodes, n_obs_steps, device=device, seed=seed, max_steps=max_steps)
     env.append_transform(chunk_primer(horizon, action_dim, device=device))
     env.set_seed(seed)

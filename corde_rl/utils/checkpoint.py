@@ -12,9 +12,13 @@ def save_checkpoint(path: str | Path, module, kind: str, config: dict | None = N
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
-    torch.save({"kind": kind, "hparams": module.hparams, "state_dict": module.state_dict(),
-                "config": config or {}, "extra": extra or {}}, tmp)
-    tmp.replace(path)  # never leave a half-written checkpoint behind
+    try:
+        torch.save({"kind": kind, "hparams": module.hparams, "state_dict": module.state_dict(),
+                    "config": config or {}, "extra": extra or {}}, tmp)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    tmp.replace(path)  # an older checkpoint at `path` survives any failure above
 
 
 def load_checkpoint(path: str | Path, map_location="cpu"):

@@ -35,15 +35,21 @@ def test_sampled_actions_stay_in_the_data_range():
     assert (chunk >= low - 1e-6).all() and (chunk <= high + 1e-6).all()
 
 
-def test_no_partial_file_left_on_failure(tmp_path):
+def test_failed_save_keeps_the_previous_checkpoint_and_leaves_no_partial_file(tmp_path):
     class Broken(torch.nn.Module):
         hparams = {"x": lambda: None}  # not picklable
 
+    good = small_policy()
+    save_checkpoint(tmp_path / "p.pt", good, "diffusion_policy")
     try:
         save_checkpoint(tmp_path / "p.pt", Broken(), "diffusion_policy")
     except Exception:
         pass
-    assert not (tmp_path / "p.pt").exists()
+    else:
+        raise AssertionError("an unpicklable checkpoint was saved")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.pt"]
+    loaded, _ = load_checkpoint(tmp_path / "p.pt")
+    assert torch.equal(loaded.action_normalizer.low, good.action_normalizer.low)
 
 
 def test_bad_settings_and_inputs_fail_clearly():

@@ -86,6 +86,49 @@ def make_teacher(cfg, obs_dim: int, action_dim: int) -> DiffusionPolicy:
     )
 
 
+def get_teacher(cfg, dataset, cache_dir, device, logger=None, progress: bool = True, retrain: bool = False) -> tuple:
+    """The teacher for this data / model / diffusion / optim config: trained once, then cached
+    (``retrain`` trains and overwrites anyway). Returns (teacher, checkpoint path, trained now)."""
+    from omegaconf import OmegaConf
+
+    from corde_rl.training import train_diffusion_policy
+    from corde_rl.utils.checkpoint import load_checkpoint, save_checkpoint
+
+    parts = {k: OmegaConf.to_container(cfg[k], resolve=True) for k in ("data", "model", "diffusion", "optim")}
+    path = cache_path(cache_dir, "teacher", parts, cfg.seed, avoiding_xml()) / "teacher.pt"
+    if path.exists() and not retrain:
+        teacher, _ = load_checkpoint(path, map_location=device)
+        return teacher, path, False
+    policy = make_teacher(cfg, AvoidingTask.obs_dim, AvoidingTask.action_dim)
+    policy.set_normalizers(dataset["observation"], dataset["action"])
+    buffer = make_replay_buffer(dataset, cfg.data.n_obs_steps, cfg.data.horizon, cfg.data.batch_size)
+    teacher = train_diffusion_policy(policy.to(device), buffer, device=device, logger=logger, progress=progress,
+                                     **cfg.optim)
+    save_checkpoint(path, teacher, "diffusion_policy", parts)
+    return teacher, path, True
+
+
+def get_concept_encoder(cfg, dataset, buffer, cache_dir, device, progress: bool = True):
+    """The frozen concept encoder for ``cfg.concepts`` (trained once on the demos, then cached)."""
+    from omegaconf import OmegaConf
+
+    from corde_rl.concepts.training import train_autocgp
+    from corde_rl.utils.checkpoint import load_checkpoint, save_checkpoint
+
+    if cfg.concepts.kind != "autocgp":
+        raise ValueError(f"concepts.kind must be 'autocgp' (the only encoder so far), got '{cfg.concepts.kind}'")
+    parts = {k: OmegaConf.to_container(cfg[k], resolve=True) for k in ("data", "concepts")}
+    path = cache_path(cache_dir, "concepts", parts, cfg.seed, avoiding_xml()) / "encoder.pt"
+    if path.exists():
+        return load_checkpoint(path, map_location=device)[0].eval().requires_grad_(False)
+    encoder = train_autocgp(dataset, buffer, cfg.data.n_obs_steps, cfg.data.horizon, int(cfg.concepts.n_concepts),
+                            int(cfg.concepts.steps), goal_offset=int(cfg.concepts.goal_offset),
+                            lr=float(cfg.concepts.lr), d_model=int(cfg.concepts.d_model), device=device,
+                            progress=progress)
+    save_checkpoint(path, encoder, "autocgp", parts)
+    return encoder
+
+
 def summarise(per_seed: list[dict], keys=("success_rate", "task_entropy")) -> dict:
     out = {}
     for key in keys:

@@ -11,10 +11,8 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from corde_envs.avoiding import AvoidingTask
-from corde_rl.builders import evaluate_over_seeds, get_demos, make_replay_buffer, make_teacher, resolve_device
+from corde_rl.builders import evaluate_over_seeds, get_demos, get_teacher, resolve_device
 from corde_rl.metrics.plots import plot_rollouts
-from corde_rl.training import train_diffusion_policy
 from corde_rl.utils import seed_everything
 from corde_rl.utils.checkpoint import save_checkpoint
 from corde_rl.utils.logging import log_metrics, make_logger
@@ -29,11 +27,8 @@ def main(cfg: DictConfig) -> dict:
                          cfg.logger.get("mode"), OmegaConf.to_container(cfg, resolve=True))
 
     dataset, demo_stats = get_demos(cfg.data, cfg.cache_dir, cfg.progress)
-    policy = make_teacher(cfg, AvoidingTask.obs_dim, AvoidingTask.action_dim)
-    policy.set_normalizers(dataset["observation"], dataset["action"])
-    buffer = make_replay_buffer(dataset, cfg.data.n_obs_steps, cfg.data.horizon, cfg.data.batch_size)
-    teacher = train_diffusion_policy(policy.to(device), buffer, device=device, logger=logger,
-                                     progress=cfg.progress, **cfg.optim)
+    teacher, cached_at, trained = get_teacher(cfg, dataset, cfg.cache_dir, device, logger, cfg.progress, cfg.retrain)
+    print(f"teacher {'trained' if trained else 'reused'}: {cached_at}")
     save_checkpoint(run_dir / "teacher.pt", teacher, "diffusion_policy", OmegaConf.to_container(cfg, resolve=True))
 
     summary, per_seed, results = evaluate_over_seeds(teacher, cfg.eval, device)

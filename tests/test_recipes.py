@@ -75,6 +75,21 @@ def test_latency_benchmark(teacher_run):
     assert "teacher_nfe8_success_rate" in metrics
 
 
+def test_distill_corde_smoke_reuses_cached_demos_and_teacher(teacher_run):
+    base, _, _ = teacher_run
+    out = base / "corde"
+    proc = run_recipe("distill_corde", "budget=smoke", f"cache_dir={base / 'cache'}", f"hydra.run.dir={out}",
+                      "progress=false")
+    metrics = json.loads((out / "metrics.json").read_text())
+    for key in ("success_rate", "task_entropy", "h_route", "h_post", "ppl", "params_experts", "params_router",
+                "params_trunk", "latency_ms_nfe1", "teacher_success_rate", "teacher_task_entropy"):
+        assert key in metrics, key
+    assert metrics["params_experts"] < metrics["params_trunk"] and 1.0 <= metrics["ppl"] <= 8.0
+    assert (out / "p_ce.png").exists()
+    assert len(list((base / "cache" / "teacher").iterdir())) == 1  # the smoke teacher, trained once
+    assert "corde" in proc.stdout
+
+
 def test_wandb_logger_offline(tmp_path):
     pytest.importorskip("wandb")
     run_recipe("train_teacher", "budget=smoke", "logger=wandb", "eval.n_episodes=2", "optim.steps=3",

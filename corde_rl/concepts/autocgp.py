@@ -18,6 +18,8 @@ class AutoCGPEncoder(nn.Module):
         super().__init__()
         if n_concepts < 2:
             raise ValueError(f"n_concepts must be >= 2, got {n_concepts}")
+        self.hparams = dict(obs_dim=obs_dim, n_obs_steps=n_obs_steps, n_concepts=n_concepts, d_model=d_model,
+                            n_layers=n_layers, n_heads=n_heads, tau=tau, codebook_decay=codebook_decay)
         self.n_concepts, self.tau, self.codebook_decay = n_concepts, tau, codebook_decay
         self.obs_in = nn.Linear(obs_dim, d_model)
         self.pos = nn.Parameter(torch.randn(n_obs_steps, d_model) * 0.02)

@@ -39,3 +39,19 @@ def plot_rollouts(paths, success, modes, path: str | Path, title: str = "", max_
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def plot_mapping(mapping, path: str | Path) -> Path:
+    """Heatmap of P_CE(z|c): concepts as rows, experts as columns."""
+    mapping = np.asarray(mapping)
+    fig, ax = plt.subplots(figsize=(1 + 0.5 * mapping.shape[1], 1 + 0.4 * mapping.shape[0]))
+    im = ax.imshow(mapping, cmap="viridis", vmin=0, vmax=max(float(mapping.max()), 1e-6))
+    ax.set_xlabel("expert z")
+    ax.set_ylabel("concept c")
+    ax.set_title("P_CE(z | c)")
+    fig.colorbar(im, ax=ax, fraction=0.05)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -3,9 +3,10 @@ from pathlib import Path
 
 import torch
 
+from corde_rl.concepts.autocgp import AutoCGPEncoder
 from corde_rl.policies.diffusion import DiffusionPolicy
 
-KINDS = {"diffusion_policy": DiffusionPolicy}
+KINDS = {"diffusion_policy": DiffusionPolicy, "autocgp": AutoCGPEncoder}
 
 
 def save_checkpoint(path: str | Path, module, kind: str, config: dict | None = None, extra: dict | None = None) -> None:

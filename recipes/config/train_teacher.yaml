@@ -14,6 +14,7 @@ seed: 0
 device: auto          # auto: cuda when available, else cpu
 cache_dir: cache      # demos and teachers, keyed by a hash of their config
 progress: true
+retrain: false        # the teacher is cached by a hash of data/model/diffusion/optim/seed; true trains anyway
 
 hydra:
   run:

@@ -11,3 +11,8 @@ eval:
   n_episodes: 8
   seeds: [0]
   nfe: 4
+concepts:
+  steps: 20
+distill:
+  steps: 10
+  batch_size: 16

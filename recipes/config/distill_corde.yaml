@@ -1,0 +1,25 @@
+# CoRDE: demos -> teacher -> concept encoder (each cached by config) -> distillation -> evaluation.
+defaults:
+  - _self_
+  - env: avoiding
+  - data: avoiding
+  - model: transformer
+  - diffusion: ddpm
+  - optim: teacher
+  - concepts: autocgp
+  - distill: corde
+  - eval: default
+  - logger: csv
+  - budget: default
+
+seed: 0
+device: auto
+cache_dir: cache
+progress: true
+retrain: false
+
+hydra:
+  run:
+    dir: outputs/${hydra:job.config_name}/${now:%Y-%m-%d_%H-%M-%S}
+  job:
+    chdir: false

@@ -18,6 +18,14 @@ def run_recipe(name: str, *overrides: str, env: dict | None = None) -> subproces
     return proc
 
 
+def run_cached(name: str, base: Path, out_name: str, *overrides: str) -> tuple[dict, subprocess.CompletedProcess]:
+    """Runs a recipe with budget=smoke on the module's cache; returns its metrics.json and process."""
+    out = base / out_name
+    proc = run_recipe(name, "budget=smoke", f"cache_dir={base / 'cache'}", f"hydra.run.dir={out}", "progress=false",
+                      *overrides)
+    return json.loads((out / "metrics.json").read_text()), proc
+
+
 @pytest.fixture(scope="module")
 def teacher_run(tmp_path_factory):
     base = tmp_path_factory.mktemp("recipes")
@@ -47,12 +55,9 @@ def test_demos_are_cached_by_config(teacher_run):
 
 def test_make_demos_reuses_the_cache_and_draws_the_demos(teacher_run):
     base, _, _ = teacher_run
-    out = base / "demos_run"
-    proc = run_recipe("make_demos", "budget=smoke", f"cache_dir={base / 'cache'}", f"hydra.run.dir={out}",
-                      "progress=false")
-    stats = json.loads((out / "metrics.json").read_text())
+    stats, proc = run_cached("make_demos", base, "demos_run")
     assert stats["n_demos"] == 48 and stats["demo_success_rate"] == 1.0
-    assert (out / "demos.png").stat().st_size > 1000
+    assert (base / "demos_run" / "demos.png").stat().st_size > 1000
     assert len(list((base / "cache" / "demos").iterdir())) == 1 and "demo_mode_entropy" in proc.stdout
 
 
@@ -77,15 +82,12 @@ def test_latency_benchmark(teacher_run):
 
 def test_distill_corde_smoke_reuses_cached_demos_and_teacher(teacher_run):
     base, _, _ = teacher_run
-    out = base / "corde"
-    proc = run_recipe("distill_corde", "budget=smoke", f"cache_dir={base / 'cache'}", f"hydra.run.dir={out}",
-                      "progress=false")
-    metrics = json.loads((out / "metrics.json").read_text())
+    metrics, proc = run_cached("distill_corde", base, "corde")
     for key in ("success_rate", "task_entropy", "h_route", "h_post", "ppl", "params_experts", "params_router",
                 "params_trunk", "latency_ms_nfe1", "teacher_success_rate", "teacher_task_entropy"):
         assert key in metrics, key
     assert metrics["params_experts"] < metrics["params_trunk"] and 1.0 <= metrics["ppl"] <= 8.0
-    assert (out / "p_ce.png").exists()
+    assert (base / "corde" / "p_ce.png").exists()
     assert len(list((base / "cache" / "teacher").iterdir())) == 1  # the smoke teacher, trained once
     assert "corde" in proc.stdout
 

@@ -42,13 +42,11 @@ class ChunkedActor(TensorDictModuleBase):
         self.observation_key, self.action_key = observation_key, action_key
         self.in_keys = [observation_key, "is_init", "action_chunk", "chunk_step"]
         self.out_keys = [action_key, "action_chunk", "chunk_step"]
-        self.n_replans = 0
 
     def _replan(self, obs, chunk, rows, warm: bool) -> None:
         if rows.any():
             previous = shift_plan(chunk[rows], self.n_action_steps) if warm else None
             chunk[rows] = self.predict_chunk(obs[rows], previous).to(chunk)
-            self.n_replans += int(rows.sum())
 
     @torch.no_grad()
     def forward(self, td: TensorDictBase) -> TensorDictBase:

@@ -108,24 +108,40 @@ def get_teacher(cfg, dataset, cache_dir, device, logger=None, progress: bool = T
     return teacher, path, True
 
 
+CONCEPT_KINDS = ("autocgp", "himacon", "oracle", "none")
+
+
 def get_concept_encoder(cfg, dataset, buffer, cache_dir, device, progress: bool = True):
-    """The frozen concept encoder for ``cfg.concepts`` (trained once on the demos, then cached)."""
+    """The frozen concept encoder for ``cfg.concepts`` (learnt ones trained once on the demos, then cached)."""
     from omegaconf import OmegaConf
 
-    from corde_rl.concepts.training import train_autocgp
+    from corde_envs.avoiding.geometry import LAYER_Y
+    from corde_rl.concepts.reference import OracleConcepts, UniformConcepts
+    from corde_rl.concepts.training import train_autocgp, train_himacon
     from corde_rl.utils.checkpoint import load_checkpoint, save_checkpoint
 
-    if cfg.concepts.kind != "autocgp":
-        raise ValueError(f"concepts.kind must be 'autocgp' (the only encoder so far), got '{cfg.concepts.kind}'")
+    c = cfg.concepts
+    if c.kind not in CONCEPT_KINDS:
+        raise ValueError(f"concepts.kind must be one of {CONCEPT_KINDS}, got '{c.kind}'")
+    if c.kind == "oracle":  # the demonstrator's phase rule on the end effector's y (observation dim 3)
+        encoder = OracleConcepts(LAYER_Y, coordinate=3)
+        if int(c.n_concepts) != encoder.n_concepts:
+            raise ValueError(f"the oracle has {encoder.n_concepts} phases; set concepts.n_concepts={encoder.n_concepts}")
+        return encoder.to(device)
+    if c.kind == "none":
+        return UniformConcepts(int(c.n_concepts)).to(device)
     parts = {k: OmegaConf.to_container(cfg[k], resolve=True) for k in ("data", "concepts")}
     path = cache_path(cache_dir, "concepts", parts, cfg.seed, avoiding_xml()) / "encoder.pt"
     if path.exists():
         return load_checkpoint(path, map_location=device)[0].eval().requires_grad_(False)
-    encoder = train_autocgp(dataset, buffer, cfg.data.n_obs_steps, cfg.data.horizon, int(cfg.concepts.n_concepts),
-                            int(cfg.concepts.steps), goal_offset=int(cfg.concepts.goal_offset),
-                            lr=float(cfg.concepts.lr), d_model=int(cfg.concepts.d_model), device=device,
-                            progress=progress)
-    save_checkpoint(path, encoder, "autocgp", parts)
+    common = dict(n_obs_steps=cfg.data.n_obs_steps, n_concepts=int(c.n_concepts), steps=int(c.steps),
+                  lr=float(c.lr), d_model=int(c.d_model), device=device, progress=progress)
+    if c.kind == "autocgp":
+        encoder = train_autocgp(dataset, buffer, horizon=cfg.data.horizon, goal_offset=int(c.goal_offset), **common)
+    else:
+        encoder = train_himacon(dataset, buffer, horizons=tuple(c.horizons), modalities=tuple(c.modalities),
+                                d_concept=int(c.d_concept), coherence=float(c.coherence), seed=int(cfg.seed), **common)
+    save_checkpoint(path, encoder, c.kind, parts)
     return encoder
 
 
@@ -144,6 +160,7 @@ def evaluate_over_seeds(policy: DiffusionPolicy, eval_cfg, device, nfe: int | No
     nfe = int(nfe or eval_cfg.nfe)
     sampler = sampler or eval_cfg.sampler
     warm = eval_cfg.get("warm_start")
+    fresh = eval_cfg.get("fresh_start")
     n_action_steps = int(eval_cfg.get("n_action_steps") or policy.n_action_steps)
     if not 1 <= n_action_steps <= policy.horizon:
         raise ValueError(f"eval.n_action_steps must be in [1, horizon={policy.horizon}], got {n_action_steps}")
@@ -152,13 +169,14 @@ def evaluate_over_seeds(policy: DiffusionPolicy, eval_cfg, device, nfe: int | No
     for seed in tqdm(list(eval_cfg.seeds), desc=f"eval nfe={nfe}", mininterval=2.0):
         generator = torch.Generator(device=device).manual_seed(int(seed))
         predict = lambda obs, plan: policy.sample_chunk(  # noqa: E731
-            obs.to(device), nfe=nfe, sampler=sampler, generator=generator, warm_chunk=plan, warm_start=warm)
+            obs.to(device), nfe=nfe, sampler=sampler, generator=generator, warm_chunk=plan, warm_start=warm,
+            fresh_start=fresh)
         res = evaluate_avoiding(predict, policy.n_obs_steps, n_action_steps, policy.horizon,
                                 policy.action_dim, n_episodes=int(eval_cfg.n_episodes), seed=int(seed),
                                 warm_start=warm is not None, device=device)
         per_seed.append(res.metrics() | {"seed": int(seed)})
         results.append(res)
-    summary = summarise(per_seed) | {"nfe": nfe, "sampler": sampler, "warm_start": warm,
+    summary = summarise(per_seed) | {"nfe": nfe, "sampler": sampler, "warm_start": warm, "fresh_start": fresh,
                                      "n_action_steps": n_action_steps, "n_episodes": int(eval_cfg.n_episodes),
                                      "seeds": [int(s) for s in eval_cfg.seeds],
                                      "clipped_actions": int(sum(m["clipped_actions"] for m in per_seed))}

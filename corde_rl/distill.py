@@ -9,8 +9,13 @@ from corde_rl.utils.logging import log_metrics
 
 def train_corde(pipeline, loss_module, prior, experts, router, buffer, steps: int, lr_experts: float = 1e-3,
                 lr_router: float = 1e-3, mapping_alpha: float = 0.1, mapping_eta: float = 0.05,
-                logger=None, log_every: int = 100, device="cpu", progress: bool = True) -> dict:
-    """Trains the LoRA experts, the router and P_CE in place; returns the last diagnostics."""
+                mapping_warmup: int = 0, logger=None, log_every: int = 100, device="cpu",
+                progress: bool = True) -> dict:
+    """Trains the LoRA experts, the router and P_CE in place; returns the last diagnostics.
+
+    P_CE stays at its initial value for the first ``mapping_warmup`` steps, so that the experts
+    first specialise under it; updated from the start, uniform evidence flattens it to uniform.
+    """
     optimizer = torch.optim.Adam([{"params": list(experts.lora_parameters()), "lr": lr_experts},
                                   {"params": list(router.parameters()), "lr": lr_router}])
     diagnostics = {}
@@ -22,7 +27,8 @@ def train_corde(pipeline, loss_module, prior, experts, router, buffer, steps: in
         (losses["loss_expert"] + losses["loss_router"]).backward()  # disjoint parameters
         optimizer.step()
         counts = all_reduce_counts(soft_counts(td["concept_probs"], td["responsibility"].detach()))
-        prior.update_mapping(counts, mapping_alpha, mapping_eta)
+        if step >= mapping_warmup:
+            prior.update_mapping(counts, mapping_alpha, mapping_eta)
         if step % log_every == 0 or step == steps - 1:
             diagnostics = routing_diagnostics(td["router_probs"].detach(), td["responsibility"].detach()) | {
                 "loss_expert": losses["loss_expert"].item(), "loss_router": losses["loss_router"].item()}

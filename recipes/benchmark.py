@@ -1,7 +1,9 @@
-"""Benchmarks. `python recipes/benchmark.py part=latency checkpoint=RUN_DIR/teacher.pt`
+"""Benchmarks, each part timed in one process (medians over repeats).
 
-Times one action chunk (sampling from noise to a clean chunk) at each NFE and batch size
-in one process, the median over repeats, and evaluates success and entropy at each NFE.
+`python recipes/benchmark.py part=latency checkpoint=RUN_DIR/teacher.pt`: one action chunk
+(noise to clean chunk) at each NFE and batch size, with success and entropy at each NFE.
+`python recipes/benchmark.py part=experts checkpoint=...`: the K-expert LoRA ensemble in one
+batched pass against a loop over the experts, and merged top-1 against one teacher forward.
 """
 import json
 from pathlib import Path
@@ -13,18 +15,23 @@ from omegaconf import DictConfig
 
 from corde_envs.avoiding import AvoidingTask
 from corde_rl.builders import evaluate_over_seeds, make_teacher, resolve_device
+from corde_rl.nets.lora_experts import LoRAExperts
 from corde_rl.utils.checkpoint import load_checkpoint
 from corde_rl.utils.timing import median_ms
 
-PARTS = ("latency",)
+PARTS = ("latency", "experts")
 
 
-def latency_part(cfg: DictConfig, device) -> dict:
+def load_teacher(cfg: DictConfig, device):
     if cfg.checkpoint:
         policy, _ = load_checkpoint(cfg.checkpoint, map_location=device)
     else:
         policy = make_teacher(cfg, AvoidingTask.obs_dim, AvoidingTask.action_dim).to(device)
-    policy.eval()
+    return policy.eval()
+
+
+def latency_part(cfg: DictConfig, device) -> dict:
+    policy = load_teacher(cfg, device)
     metrics = {"part": "latency", "device": str(device), "threads": torch.get_num_threads(),
                "checkpoint": cfg.checkpoint}
     rows = []
@@ -49,12 +56,46 @@ def latency_part(cfg: DictConfig, device) -> dict:
     return metrics
 
 
+def experts_part(cfg: DictConfig, device) -> dict:
+    """Expert-ensemble speed: batched vs looped K experts, merged top-1 vs the teacher's forward."""
+    teacher = load_teacher(cfg, device)
+    b = cfg.experts_bench
+    experts = LoRAExperts(teacher.denoiser, int(b.n_experts), int(b.rank), lora_mlp=bool(b.lora_mlp),
+                          init_b_std=0.02).to(device).eval()
+    k = experts.n_experts
+    time = lambda fn: median_ms(fn, cfg.latency.repeats, cfg.latency.warmup, device)  # noqa: E731
+    metrics = {"part": "experts", "device": str(device), "threads": torch.get_num_threads(), "n_experts": k,
+               "rank": int(b.rank), "checkpoint": cfg.checkpoint}
+    print(f"expert ensemble, K={k}, rank {int(b.rank)} (ms, median of {cfg.latency.repeats}; {device}, "
+          f"{metrics['threads']} threads):")
+    for batch in cfg.latency.batch_sizes:
+        x = torch.randn(int(batch), teacher.horizon, teacher.action_dim, device=device)
+        o = torch.randn(int(batch), teacher.n_obs_steps, teacher.obs_dim, device=device)
+        t = torch.randint(0, teacher.schedule.num_steps, (int(batch),), device=device)
+        one = lambda z: torch.full((int(batch), 1), z, device=device)  # noqa: E731
+        ensemble = time(lambda: experts(x, o, t))
+        loop = time(lambda: [experts.forward_routed(x, o, t, one(z)) for z in range(k)])
+        teacher_ms = time(lambda: teacher.denoiser(x, o, t))
+        experts.merge()
+        merged = time(lambda: experts.forward_routed(x, o, t, one(0)))
+        mixed_index = torch.randint(0, k, (int(batch), 1), device=device)
+        merged_mixed = time(lambda: experts.forward_routed(x, o, t, mixed_index))
+        experts.unmerge()
+        row = {"ensemble": ensemble, "loop": loop, "loop_over_ensemble": loop / ensemble, "teacher": teacher_ms,
+               "merged_top1": merged, "merged_over_teacher": merged / teacher_ms,
+               "merged_top1_mixed_experts": merged_mixed, "merged_mixed_over_teacher": merged_mixed / teacher_ms}
+        metrics |= {f"{key}_b{batch}": value for key, value in row.items()}
+        print(f"  batch {batch}: " + "  ".join(f"{key}={value:.3f}" for key, value in row.items()))
+    return metrics
+
+
 @hydra.main(config_path="config", config_name="benchmark", version_base="1.3")
 def main(cfg: DictConfig) -> dict:
     if cfg.part not in PARTS:
         raise ValueError(f"part must be one of {PARTS}, got '{cfg.part}'")
     run_dir = Path(HydraConfig.get().runtime.output_dir)
-    metrics = latency_part(cfg, resolve_device(cfg.device))
+    part = {"latency": latency_part, "experts": experts_part}[cfg.part]
+    metrics = part(cfg, resolve_device(cfg.device))
     (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     print(f"run directory: {run_dir}")
     return metrics

@@ -20,6 +20,7 @@ from corde_rl.nets.router import RouterNet
 from corde_rl.objectives.corde import CoRDELoss
 from corde_rl.policies.corde import CoRDEPolicy
 from corde_rl.utils import seed_everything
+from corde_rl.utils.checkpoint import save_checkpoint
 from corde_rl.utils.logging import make_logger
 from corde_rl.utils.timing import median_ms
 
@@ -44,29 +45,37 @@ def main(cfg: DictConfig) -> dict:
     encoder = get_concept_encoder(cfg, dataset, buffer, cfg.cache_dir, device, cfg.progress)
 
     generator = torch.Generator().manual_seed(int(cfg.seed))
-    prior = ConceptPriorNet(encoder, int(cfg.concepts.n_concepts), int(d.n_experts),
-                            init_noise=float(d.mapping_init_noise), generator=generator).to(device)
+    prior = ConceptPriorNet(encoder, int(cfg.concepts.n_concepts), int(d.n_experts), str(d.mapping_init),
+                            float(d.mapping_init_noise), generator, float(d.mapping_init_peak)).to(device)
     experts = LoRAExperts(teacher.denoiser, int(d.n_experts), int(d.rank), float(d.alpha), bool(d.lora_mlp),
                           float(d.init_b_std)).to(device)
     router = RouterNet(AvoidingTask.obs_dim, int(cfg.data.n_obs_steps), int(d.n_experts), int(d.router_hidden)).to(device)
-    pipeline = make_corde_pipeline(teacher, prior, experts, router, float(d.lambda_max), float(d.evidence_temperature))
+    fresh_step = teacher.start_step(float(d.fresh_start), "distill.fresh_start")
+    pipeline = make_corde_pipeline(teacher, prior, experts, router, float(d.lambda_max), float(d.evidence_temperature),
+                                   (0, fresh_step + 1), int(d.target_steps), fresh_step, float(d.fresh_fraction),
+                                   bool(d.relative_evidence))
     train_corde(pipeline, CoRDELoss(float(d.data_weight)), prior, experts, router, buffer, int(d.steps),
                 float(d.lr_experts), float(d.lr_router), float(d.mapping_alpha), float(d.mapping_eta),
-                logger=logger, device=device, progress=cfg.progress)
+                int(d.mapping_warmup), logger=logger, device=device, progress=cfg.progress)
 
     with torch.no_grad():
         td = pipeline(buffer.sample(4096).to(device))
     routing = routing_diagnostics(td["router_probs"], td["responsibility"])
     plot_mapping(prior.mapping.cpu(), run_dir / "p_ce.png")
     policy = CoRDEPolicy(teacher, experts, router, prior, float(d.beta), int(d.top_k), merged=int(d.top_k) == 1)
-    summary, per_seed, _ = evaluate_over_seeds(policy, cfg.eval, device)
+    save_checkpoint(run_dir / "corde.pt", policy, "corde", OmegaConf.to_container(cfg, resolve=True),
+                    {"eval": {"nfe": int(d.eval.nfe), "sampler": str(d.eval.sampler), "fresh_start": d.fresh_start}})
+    corde_eval = OmegaConf.merge(cfg.eval, {"nfe": d.eval.nfe, "sampler": d.eval.sampler, "fresh_start": d.fresh_start})
+    summary, per_seed, _ = evaluate_over_seeds(policy, corde_eval, device)
+    sweep = {int(n): evaluate_over_seeds(policy, corde_eval, device, nfe=int(n))[0] for n in d.eval.nfe_sweep}
     teacher_summary, _, _ = evaluate_over_seeds(teacher, cfg.eval, device)
     obs = torch.randn(1, teacher.n_obs_steps, teacher.obs_dim, device=device) * 0.01 + dataset["observation"][0].to(device)
     metrics = {"method": "corde", "task": cfg.env.name, "seed": cfg.seed} | summary | {
         "h_route": routing["h_route"], "h_post": routing["h_post"], "ppl": routing["ppl"],
         "usage_min": routing["usage_min"], "params_experts": count(experts.lora_parameters()),
         "params_router": count(router.parameters()), "params_trunk": count(teacher.parameters()),
-        "latency_ms_nfe1": median_ms(lambda: policy.sample_chunk(obs, nfe=1), 20, 3, device),
+        "latency_ms_nfe1": median_ms(lambda: policy.sample_chunk(obs, nfe=1, fresh_start=d.fresh_start), 20, 3, device),
+        "nfe_sweep": sweep,
         "per_seed": per_seed} | {f"teacher_{k}": v for k, v in teacher_summary.items()}
     metrics["experts_over_trunk"] = metrics["params_experts"] / metrics["params_trunk"]
     (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))

@@ -11,36 +11,23 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from corde_rl.concepts.history import HistoryTransformer
 
-class AutoCGPEncoder(nn.Module):
+
+class AutoCGPEncoder(HistoryTransformer):
     def __init__(self, obs_dim: int, n_obs_steps: int, n_concepts: int = 8, d_model: int = 64,
                  n_layers: int = 2, n_heads: int = 4, tau: float = 0.1, codebook_decay: float = 0.99):
-        super().__init__()
         if n_concepts < 2:
             raise ValueError(f"n_concepts must be >= 2, got {n_concepts}")
+        super().__init__(obs_dim, n_obs_steps, d_model, n_layers, n_heads)
         self.hparams = dict(obs_dim=obs_dim, n_obs_steps=n_obs_steps, n_concepts=n_concepts, d_model=d_model,
                             n_layers=n_layers, n_heads=n_heads, tau=tau, codebook_decay=codebook_decay)
         self.n_concepts, self.tau, self.codebook_decay = n_concepts, tau, codebook_decay
-        self.obs_in = nn.Linear(obs_dim, d_model)
-        self.pos = nn.Parameter(torch.randn(n_obs_steps, d_model) * 0.02)
-        layer = nn.TransformerEncoderLayer(d_model, n_heads, 4 * d_model, dropout=0.0, batch_first=True, norm_first=True)
-        self.encoder = nn.TransformerEncoder(layer, n_layers, enable_nested_tensor=False)
         self.key = nn.Linear(d_model, d_model)
         self.register_buffer("codebook", F.normalize(torch.randn(n_concepts, d_model), dim=-1))
-        self.register_buffer("low", -torch.ones(obs_dim))
-        self.register_buffer("high", torch.ones(obs_dim))
-
-    def set_normalizer(self, observation: torch.Tensor) -> None:
-        flat = observation.reshape(-1, observation.shape[-1])
-        self.low.copy_(flat.min(0).values)
-        self.high.copy_(flat.max(0).values)
-
-    def normalize(self, observation: torch.Tensor) -> torch.Tensor:
-        return 2 * (observation - self.low) / (self.high - self.low).clamp_min(1e-6) - 1
 
     def keys(self, observation: torch.Tensor) -> torch.Tensor:
-        h = self.encoder(self.obs_in(self.normalize(observation)) + self.pos)
-        return F.normalize(self.key(h[:, -1]), dim=-1)
+        return F.normalize(self.key(self.features(observation)), dim=-1)
 
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
         """Raw history [B, n, O] -> p(c|o) [B, C]."""

@@ -3,10 +3,11 @@ import torch
 from tqdm.auto import tqdm
 
 from corde_rl.concepts.autocgp import AutoCGPEncoder, AutoCGPLoss
+from corde_rl.concepts.himacon import HiMaConEncoder, HiMaConLoss
 
 
-def goal_states(dataset, offset: int) -> torch.Tensor:
-    """The state ``offset`` steps ahead in the same episode (clamped at its last step), per step."""
+def shifted_index(dataset, offset: int) -> torch.Tensor:
+    """Per step: the index ``offset`` steps away in the same episode, clamped to its first/last step."""
     episode = dataset["episode"]
     n = len(episode)
     idx = torch.arange(n)
@@ -14,8 +15,19 @@ def goal_states(dataset, offset: int) -> torch.Tensor:
     new[1:] = episode[1:] != episode[:-1]
     starts = torch.nonzero(new).flatten()
     ends = torch.cat([starts[1:], torch.tensor([n])]) - 1
-    last = ends[torch.cumsum(new.long(), 0) - 1]
-    return dataset["observation"][torch.minimum(idx + offset, last)]
+    segment = torch.cumsum(new.long(), 0) - 1
+    return torch.maximum(torch.minimum(idx + offset, ends[segment]), starts[segment])
+
+
+def goal_states(dataset, offset: int) -> torch.Tensor:
+    """The state ``offset`` steps ahead in the same episode (clamped at its last step), per step."""
+    return dataset["observation"][shifted_index(dataset, offset)]
+
+
+def future_histories(dataset, n_obs_steps: int, offset: int) -> torch.Tensor:
+    """Per step: the observation history [n_obs, O] ending ``offset`` steps ahead (same episode)."""
+    cols = [shifted_index(dataset, offset - (n_obs_steps - 1 - j)) for j in range(n_obs_steps)]
+    return dataset["observation"][torch.stack(cols, -1)]
 
 
 def train_autocgp(dataset, buffer, n_obs_steps: int, horizon: int, n_concepts: int, steps: int,
@@ -39,3 +51,27 @@ def train_autocgp(dataset, buffer, n_obs_steps: int, horizon: int, n_concepts: i
         sum(parts.values()).backward()
         optimizer.step()
     return encoder.eval().requires_grad_(False)
+
+
+def train_himacon(dataset, buffer, n_obs_steps: int, n_concepts: int, steps: int, horizons=(5, 10, 20),
+                  modalities=((0, 2), (2, 4)), lr: float = 1e-3, d_model: int = 64, d_concept: int = 16,
+                  coherence: float = 0.5, device="cpu", progress: bool = True, seed: int = 0) -> HiMaConEncoder:
+    obs_dim = dataset["observation"].shape[-1]
+    encoder = HiMaConEncoder(obs_dim, n_obs_steps, n_concepts, d_model=d_model, d_concept=d_concept).to(device)
+    encoder.set_normalizer(dataset["observation"].to(device))
+    loss = HiMaConLoss(encoder, obs_dim, tuple(map(tuple, modalities)), tuple(horizons), coherence).to(device)
+    futures = [future_histories(dataset, n_obs_steps, h).to(device) for h in horizons]
+    optimizer = torch.optim.Adam(loss.parameters(), lr)
+    for _ in tqdm(range(steps), desc="concepts", disable=not progress, mininterval=2.0):
+        batch = buffer.sample().to(device)
+        anchor = batch["index"][:, n_obs_steps - 1]
+        parts = loss(batch["observation"], [f[anchor] for f in futures])
+        optimizer.zero_grad(set_to_none=True)
+        sum(parts.values()).backward()
+        optimizer.step()
+    encoder.eval().requires_grad_(False)
+    history = future_histories(dataset, n_obs_steps, 0).to(device)
+    with torch.no_grad():
+        vectors = torch.cat([encoder.vectors(chunk) for chunk in history.split(4096)])
+    encoder.fit_centroids(vectors, generator=torch.Generator().manual_seed(seed))
+    return encoder

@@ -4,13 +4,20 @@ log r(z) = log q_psi(z|o) - ||eps_T - eps_z||^2 / (D * tau), normalised over z (
 error is measured on the noise predictions and averaged over the D chunk entries, so tau is
 independent of the horizon and action size (the paper's score units, -eps / sigma_t, would
 scale the error by 1 / sigma_t^2 and make tau depend on the noise level).
+
+With ``relative=True`` each sample's errors are divided by their mean over the K experts, so
+tau reads "nats per 100 % error difference": the evidence stays informative as the experts'
+absolute errors shrink during training and across noise levels (absolute errors of ~1e-3
+over tau = 0.1 would leave r̄ uniform).
 """
 import torch
 
 
 def log_evidence(teacher_eps: torch.Tensor, expert_eps: torch.Tensor, router_probs: torch.Tensor,
-                 temperature: float) -> torch.Tensor:
+                 temperature: float, relative: bool = False) -> torch.Tensor:
     """[B, ...], [B, K, ...], [B, K] -> normalised log r̄ [B, K]."""
     err = (expert_eps - teacher_eps.unsqueeze(1)).pow(2).flatten(2).mean(-1)
+    if relative:
+        err = err / err.mean(-1, keepdim=True).clamp_min(torch.finfo(err.dtype).tiny)
     log_router = torch.log(router_probs.clamp_min(torch.finfo(router_probs.dtype).tiny))
     return torch.log_softmax(log_router - err / temperature, dim=-1)

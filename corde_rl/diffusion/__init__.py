@@ -1,4 +1,4 @@
-from corde_rl.diffusion.samplers import SAMPLERS, sample, sampling_timesteps
+from corde_rl.diffusion.samplers import SAMPLERS, consistent_eps, ode_endpoint, sample, sampling_timesteps
 from corde_rl.diffusion.schedule import PREDICTION_TYPES, NoiseSchedule
 
-__all__ = ["SAMPLERS", "sample", "sampling_timesteps", "PREDICTION_TYPES", "NoiseSchedule"]
+__all__ = ["SAMPLERS", "consistent_eps", "ode_endpoint", "sample", "sampling_timesteps", "PREDICTION_TYPES", "NoiseSchedule"]

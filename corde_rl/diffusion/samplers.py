@@ -67,3 +67,36 @@ def ddim_step(schedule: NoiseSchedule, x0: torch.Tensor, eps: torch.Tensor, t_no
     if t_prev >= 0 and eta > 0:
         x = x + sigma * torch.randn(x0.shape, generator=generator, device=x0.device)
     return x
+
+
+@torch.no_grad()
+def ode_endpoint(model: Callable[[torch.Tensor, torch.Tensor], torch.Tensor], schedule: NoiseSchedule,
+                 x_t: torch.Tensor, t: torch.Tensor, n_steps: int, prediction_type: str = "epsilon",
+                 clip: float | None = 1.0) -> torch.Tensor:
+    """Deterministic DDIM (eta = 0) from each row's own step ``t`` [B] down to the clean sample.
+
+    Row b visits ``n_steps`` steps evenly spaced on [t_b, 0] (repeated steps where t_b + 1 < n_steps
+    are no-ops); returns x0 [B, ...], the teacher's probability-flow endpoint from ``x_t``.
+    """
+    if n_steps < 1:
+        raise ValueError(f"n_steps must be >= 1, got {n_steps}")
+    view = (-1, *([1] * (x_t.dim() - 1)))
+    top = (t.long() + 1).to(torch.float64)
+    x = x_t
+    for i in range(n_steps):
+        t_now = (torch.round(top - i * top / n_steps) - 1).long()
+        t_prev = (torch.round(top - (i + 1) * top / n_steps) - 1).long()
+        x0, eps = schedule.split_prediction(model(x, t_now), x, t_now, prediction_type)
+        ab_now = schedule.alpha_bar(t_now).reshape(view)
+        if clip is not None:
+            x0 = x0.clamp(-clip, clip)
+            eps = (x - ab_now.sqrt() * x0) / (1 - ab_now).clamp_min(1e-12).sqrt()
+        ab_prev = schedule.alpha_bar(t_prev).reshape(view)
+        x = torch.where((t_prev < t_now).reshape(view), ab_prev.sqrt() * x0 + (1 - ab_prev).sqrt() * eps, x)
+    return x
+
+
+def consistent_eps(schedule: NoiseSchedule, x_t: torch.Tensor, t: torch.Tensor, x0: torch.Tensor) -> torch.Tensor:
+    """The epsilon whose single DDIM jump from (x_t, t) lands exactly on ``x0``."""
+    ab = schedule.alpha_bar(t).reshape(-1, *([1] * (x_t.dim() - 1)))
+    return (x_t - ab.sqrt() * x0) / (1 - ab).clamp_min(1e-12).sqrt()

@@ -55,3 +55,22 @@ def plot_mapping(mapping, path: str | Path) -> Path:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def plot_labels_on_paths(xy, labels, path: str | Path, title: str = "", legend: str = "concept") -> Path:
+    """Points of trajectories over the field, coloured by a per-step label (concept, expert)."""
+    xy, labels = np.asarray(xy), np.asarray(labels)
+    fig, ax = plt.subplots(figsize=(5, 6))
+    draw_field(ax)
+    n = int(labels.max()) + 1 if len(labels) else 1
+    cmap = plt.get_cmap("tab10" if n <= 10 else "tab20", n)
+    for value in range(n):
+        rows = labels == value
+        ax.scatter(xy[rows, 0], xy[rows, 1], s=1.5, color=cmap(value), label=f"{legend} {value}", zorder=2)
+    ax.legend(loc="lower left", fontsize=6, markerscale=5, ncol=2)
+    ax.set_title(title)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -3,6 +3,7 @@ import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
 
+from corde_rl.diffusion import consistent_eps, ode_endpoint
 from corde_rl.policies.diffusion import DiffusionPolicy
 
 
@@ -24,44 +25,72 @@ class PolicyInputs(TensorDictModule):
 
 
 class _Noising(nn.Module):
-    def __init__(self, policy: DiffusionPolicy, t_range: tuple[int, int] | None = None):
+    def __init__(self, policy: DiffusionPolicy, t_range: tuple[int, int] | None = None,
+                 fresh_step: int | None = None, fresh_fraction: float = 0.0):
         super().__init__()
         self.schedule = policy.schedule
-        low, high = t_range or (0, policy.schedule.num_steps)
-        if not 0 <= low < high <= policy.schedule.num_steps:
-            raise ValueError(f"t_range must satisfy 0 <= low < high <= {policy.schedule.num_steps}, got {t_range}")
-        self.low, self.high = low, high
+        steps = policy.schedule.num_steps
+        low, high = t_range or (0, steps)
+        if not 0 <= low < high <= steps:
+            raise ValueError(f"t_range must satisfy 0 <= low < high <= {steps}, got {t_range}")
+        if not 0.0 <= fresh_fraction <= 1.0:
+            raise ValueError(f"fresh_fraction must be in [0, 1], got {fresh_fraction}")
+        if fresh_fraction > 0 and (fresh_step is None or not 0 <= fresh_step < steps):
+            raise ValueError(f"fresh_step must be in [0, {steps - 1}] when fresh_fraction > 0, got {fresh_step}")
+        self.low, self.high, self.fresh_step, self.fresh_fraction = low, high, fresh_step, fresh_fraction
 
     def forward(self, action):
         t = torch.randint(self.low, self.high, action.shape[:1], device=action.device)
         noise = torch.randn_like(action)
-        return t, noise, self.schedule.add_noise(action, noise, t)
+        noisy = self.schedule.add_noise(action, noise, t)
+        if self.fresh_fraction > 0:  # rows that start a plan from noise alone, as the sampler's fresh_start does
+            fresh = torch.rand(action.shape[:1], device=action.device) < self.fresh_fraction
+            t = torch.where(fresh, torch.full_like(t, self.fresh_step), t)
+            pure = self.schedule.add_noise(torch.zeros_like(action), noise, t)
+            noisy = torch.where(fresh.reshape(-1, *([1] * (action.dim() - 1))), pure, noisy)
+        return t, noise, noisy
 
 
 class NoisingStep(TensorDictModule):
-    """action_norm -> timestep [B], noise, noisy_action (t uniform in ``t_range``)."""
+    """action_norm -> timestep [B], noise, noisy_action (t uniform in ``t_range``; a ``fresh_fraction``
+    of the rows instead holds pure noise at ``fresh_step``, the sampler's fresh-plan start)."""
 
-    def __init__(self, policy: DiffusionPolicy, t_range=None, in_keys=("action_norm",),
-                 out_keys=("timestep", "noise", "noisy_action")):
-        super().__init__(_Noising(policy, t_range), in_keys=list(in_keys), out_keys=list(out_keys))
+    def __init__(self, policy: DiffusionPolicy, t_range=None, fresh_step: int | None = None,
+                 fresh_fraction: float = 0.0, in_keys=("action_norm",), out_keys=("timestep", "noise", "noisy_action")):
+        super().__init__(_Noising(policy, t_range, fresh_step, fresh_fraction), in_keys=list(in_keys),
+                         out_keys=list(out_keys))
 
 
 class _FrozenTeacher(nn.Module):
-    def __init__(self, policy: DiffusionPolicy):
+    def __init__(self, policy: DiffusionPolicy, target_steps: int = 1):
         super().__init__()
+        if target_steps < 1:
+            raise ValueError(f"target_steps must be >= 1, got {target_steps}")
         self.policy = policy.eval().requires_grad_(False)
+        self.target_steps = target_steps
 
     def train(self, mode: bool = True):
         return super().train(False)
 
     def forward(self, noisy_action, observation, timestep):
         with torch.no_grad():
-            return self.policy(noisy_action, observation, timestep)
+            if self.target_steps == 1:
+                return self.policy(noisy_action, observation, timestep)
+            schedule = self.policy.schedule
+            x0 = ode_endpoint(lambda x, t: self.policy(x, observation, t), schedule, noisy_action, timestep,
+                              self.target_steps, self.policy.prediction_type, self.policy.clip_sample)
+            return consistent_eps(schedule, noisy_action, timestep, x0)
 
 
 class TeacherEps(TensorDictModule):
-    """noisy_action, obs_norm, timestep -> teacher_eps (frozen, no gradient)."""
+    """noisy_action, obs_norm, timestep -> teacher_eps (frozen, no gradient).
 
-    def __init__(self, policy: DiffusionPolicy, in_keys=("noisy_action", "obs_norm", "timestep"),
-                 out_keys=("teacher_eps",)):
-        super().__init__(_FrozenTeacher(policy), in_keys=list(in_keys), out_keys=list(out_keys))
+    ``target_steps = 1``: the teacher's own noise prediction (plain score matching, the paper's
+    target). ``target_steps = n > 1``: the epsilon that jumps from x_t straight to the end of the
+    teacher's n-step deterministic (DDIM) chain from x_t, so that a student matching it denoises
+    in one step what the teacher needs n for (trajectory distillation).
+    """
+
+    def __init__(self, policy: DiffusionPolicy, target_steps: int = 1,
+                 in_keys=("noisy_action", "obs_norm", "timestep"), out_keys=("teacher_eps",)):
+        super().__init__(_FrozenTeacher(policy, target_steps), in_keys=list(in_keys), out_keys=list(out_keys))

@@ -29,22 +29,23 @@ class Router(TensorDictModule):
 
 
 class EvidenceNet(nn.Module):
-    def __init__(self, temperature: float = 0.1):
+    def __init__(self, temperature: float = 0.1, relative: bool = False):
         super().__init__()
         if temperature <= 0:
             raise ValueError(f"the evidence temperature must be > 0, got {temperature}")
-        self.temperature = temperature
+        self.temperature, self.relative = temperature, relative
 
     def forward(self, teacher_eps, expert_eps, router_probs):
-        return log_evidence(teacher_eps.detach(), expert_eps.detach(), router_probs.detach(), self.temperature)
+        return log_evidence(teacher_eps.detach(), expert_eps.detach(), router_probs.detach(), self.temperature,
+                            self.relative)
 
 
 class EvidenceScorer(TensorDictModule):
     """teacher_eps, expert_eps, router_probs -> log_evidence [B, K] (normalised, no gradient)."""
 
-    def __init__(self, temperature: float = 0.1, in_keys=("teacher_eps", "expert_eps", "router_probs"),
-                 out_keys=("log_evidence",)):
-        super().__init__(EvidenceNet(temperature), in_keys=list(in_keys), out_keys=list(out_keys))
+    def __init__(self, temperature: float = 0.1, relative: bool = False,
+                 in_keys=("teacher_eps", "expert_eps", "router_probs"), out_keys=("log_evidence",)):
+        super().__init__(EvidenceNet(temperature, relative), in_keys=list(in_keys), out_keys=list(out_keys))
 
 
 class PosteriorNet(nn.Module):

@@ -7,10 +7,15 @@ layer runs in one of three ways, set by ``expert_index`` (see ``LoRAExperts.rout
 - a tensor [N] (routed): the input is [N, ..., d_in] and row n uses expert ``expert_index[n]``
   (top-k inference flattens the k selected experts into N);
 - routed with ``merged=True``: the same, through precomputed merged weights ``W_z``.
+
+``single_expert`` (an int, set with a routed index whose rows all pick that expert) lets the
+layer skip the per-row gathers: one plain ``F.linear`` with ``W_z`` when merged, so top-1
+inference at batch 1 costs what the teacher's own layer does.
 """
 import math
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 
@@ -27,6 +32,7 @@ class BatchedLoRALinear(nn.Module):
         self.lora_a = nn.Parameter(torch.empty(n_experts, rank, d_in).uniform_(-1, 1) / math.sqrt(d_in))
         self.lora_b = nn.Parameter(torch.randn(n_experts, d_out, rank) * init_b_std)
         self.expert_index: torch.Tensor | None = None
+        self.single_expert: int | None = None
         self.merged_weight: torch.Tensor | None = None  # [K, d_out, d_in] while merged
 
     @property
@@ -56,6 +62,11 @@ class BatchedLoRALinear(nn.Module):
         else:
             if x.shape[0] != idx.shape[0]:
                 raise ValueError(f"routed input has {x.shape[0]} rows but expert_index has {idx.shape[0]}")
+            z = self.single_expert
+            if z is not None:
+                if self.merged:
+                    return F.linear(x, self.merged_weight[z], self.base.bias)
+                return self.base(x) + self.scale * F.linear(F.linear(x, self.lora_a[z]), self.lora_b[z])
             flat = x.reshape(idx.shape[0], -1, x.shape[-1])
             if self.merged:
                 weight = self.merged_weight[idx]

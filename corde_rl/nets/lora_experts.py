@@ -26,6 +26,7 @@ class LoRAExperts(nn.Module):
         if n_experts < 1:
             raise ValueError(f"n_experts (K) must be >= 1, got {n_experts}")
         self.n_experts = n_experts
+        self.hparams = dict(n_experts=n_experts, rank=rank, alpha=alpha, lora_mlp=lora_mlp)
         self.trunk = copy.deepcopy(trunk).requires_grad_(False)
         targets = [(m, ATTENTION_PROJECTIONS) for m in self.trunk.modules() if isinstance(m, Attention)]
         if lora_mlp:
@@ -46,13 +47,21 @@ class LoRAExperts(nn.Module):
 
     @contextlib.contextmanager
     def routing(self, expert_index: torch.Tensor | None):
+        """Sets every layer's routing; rows that all pick one expert take the single-expert path."""
+        single = None
+        if expert_index is not None and expert_index.numel() > 0 and bool((expert_index == expert_index[0]).all()):
+            single = int(expert_index[0])
         for layer in self.lora_layers:
-            layer.expert_index = expert_index
+            layer.expert_index, layer.single_expert = expert_index, single
         try:
             yield
         finally:
             for layer in self.lora_layers:
-                layer.expert_index = None
+                layer.expert_index, layer.single_expert = None, None
+
+    @property
+    def merged(self) -> bool:
+        return all(layer.merged for layer in self.lora_layers)
 
     def merge(self) -> None:
         for layer in self.lora_layers:

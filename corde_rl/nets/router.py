@@ -8,6 +8,8 @@ class RouterNet(nn.Module):
         super().__init__()
         if n_experts < 1:
             raise ValueError(f"n_experts (K) must be >= 1, got {n_experts}")
+        self.hparams = dict(obs_dim=obs_dim, n_obs_steps=n_obs_steps, n_experts=n_experts, hidden=hidden,
+                            n_layers=n_layers)
         layers, width = [], obs_dim * n_obs_steps
         for _ in range(n_layers):
             layers += [nn.Linear(width, hidden), nn.Mish()]

@@ -27,8 +27,22 @@ class CoRDEPolicy(nn.Module):
         self.beta, self.top_k, self.merged = beta, top_k, merged
         self.n_obs_steps, self.n_action_steps = teacher.n_obs_steps, teacher.n_action_steps
         self.horizon, self.action_dim = teacher.horizon, teacher.action_dim
-        if merged:
-            experts.merge()  # inference only: re-merge (or build a new policy) after the LoRA weights change
+
+    def train(self, mode: bool = True):
+        super().train(mode)
+        if mode:
+            self.experts.unmerge()  # merged weights are rebuilt at the next sample in eval mode
+        return self
+
+    @property
+    def hparams(self) -> dict:
+        """Everything ``build_corde_policy`` needs to rebuild this policy (weights come from the state dict)."""
+        from corde_rl.utils.checkpoint import kind_of
+
+        return dict(teacher=self.teacher.hparams, encoder_kind=kind_of(self.prior.encoder),
+                    encoder=self.prior.encoder.hparams, n_concepts=self.prior.n_concepts,
+                    experts=self.experts.hparams, router=self.router.hparams, beta=self.beta, top_k=self.top_k,
+                    merged=self.merged)
 
     def route(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Raw history [B, n, O] -> (expert index [B, k], weights [B, k])."""
@@ -41,11 +55,25 @@ class CoRDEPolicy(nn.Module):
 
     @torch.no_grad()
     def sample_chunk(self, observation: torch.Tensor, nfe: int | None = None, sampler: str = "ancestral",
-                     generator: torch.Generator | None = None, warm_chunk=None, warm_start=None) -> torch.Tensor:
+                     generator: torch.Generator | None = None, warm_chunk=None, warm_start=None,
+                     fresh_start=None) -> torch.Tensor:
+        if self.merged and not self.experts.merged:
+            self.experts.merge()  # from the current LoRA weights; .train() drops them again
         index, weights = self.route(observation)
 
         def mixture(noisy_action, obs_norm, timestep):
             eps = self.experts.forward_routed(noisy_action, obs_norm, timestep, index)
             return (weights[..., None, None] * eps).sum(1)
 
-        return self.teacher.sample_with(mixture, observation, nfe, sampler, generator, warm_chunk, warm_start)
+        return self.teacher.sample_with(mixture, observation, nfe, sampler, generator, warm_chunk, warm_start,
+                                        fresh_start)
+
+
+def build_corde_policy(teacher: dict, encoder_kind: str, encoder: dict, n_concepts: int, experts: dict,
+                       router: dict, beta: float = 1.0, top_k: int = 1, merged: bool = False) -> CoRDEPolicy:
+    """A CoRDEPolicy of the given shape (untrained weights) from ``CoRDEPolicy.hparams``."""
+    from corde_rl.utils.checkpoint import KINDS
+
+    trunk = DiffusionPolicy(**teacher)
+    prior = ConceptPriorNet(KINDS[encoder_kind](**encoder), n_concepts, experts["n_experts"])
+    return CoRDEPolicy(trunk, LoRAExperts(trunk.denoiser, **experts), RouterNet(**router), prior, beta, top_k, merged)

@@ -52,33 +52,45 @@ class DiffusionPolicy(nn.Module):
     @torch.no_grad()
     def sample_chunk(self, observation: torch.Tensor, nfe: int | None = None, sampler: str = "ancestral",
                      generator: torch.Generator | None = None, warm_chunk: torch.Tensor | None = None,
-                     warm_start: float | None = None) -> torch.Tensor:
+                     warm_start: float | None = None, fresh_start: float | None = None) -> torch.Tensor:
         """Raw observation history [B, n_obs, O] -> raw action chunk [B, horizon, A].
 
         ``warm_chunk`` (raw [B, horizon, A], e.g. the unexecuted rest of the previous plan) with
         ``warm_start`` in (0, 1]: start the reverse chain from that plan noised to the fraction
-        ``warm_start`` of the schedule; NFE counts the steps actually taken.
+        ``warm_start`` of the schedule. ``fresh_start`` in (0, 1]: a plan without a warm chunk
+        starts from pure noise scaled to that fraction of the schedule (the zero chunk, noised),
+        not from the last step, where one epsilon step is ill-conditioned. NFE counts the steps taken.
         """
-        return self.sample_with(self, observation, nfe, sampler, generator, warm_chunk, warm_start)
+        return self.sample_with(self, observation, nfe, sampler, generator, warm_chunk, warm_start, fresh_start)
+
+    def start_step(self, fraction: float, what: str) -> int:
+        if not 0.0 < fraction <= 1.0:
+            raise ValueError(f"{what} must be in (0, 1], got {fraction}")
+        steps = self.schedule.num_steps
+        return max(0, min(steps - 1, int(round(fraction * steps)) - 1))
 
     @torch.no_grad()
     def sample_with(self, model, observation: torch.Tensor, nfe: int | None = None, sampler: str = "ancestral",
                     generator: torch.Generator | None = None, warm_chunk: torch.Tensor | None = None,
-                    warm_start: float | None = None) -> torch.Tensor:
+                    warm_start: float | None = None, fresh_start: float | None = None) -> torch.Tensor:
         """``sample_chunk`` with another predictor ``model(noisy_action, obs_norm, timestep)`` (e.g.
         a routed mixture of experts) in place of this policy's denoiser; same schedule, normalisers."""
         self.check_observation(observation)
         obs = self.obs_normalizer.normalize(observation)
-        steps = self.schedule.num_steps
-        nfe = nfe or steps
+        shape = (obs.shape[0], self.horizon, self.action_dim)
+        nfe = nfe or self.schedule.num_steps
         x_init = t_start = None
         if warm_chunk is not None:
-            if warm_start is None or not 0.0 < warm_start <= 1.0:
-                raise ValueError(f"warm_start must be in (0, 1] with a warm_chunk, got {warm_start}")
+            if warm_start is None:
+                raise ValueError("warm_start must be in (0, 1] with a warm_chunk, got None")
+            t_start = self.start_step(warm_start, "warm_start")
             x_init = self.action_normalizer.normalize(warm_chunk).clamp(-1, 1)
-            t_start = max(0, min(steps - 1, int(round(warm_start * steps)) - 1))
+        elif fresh_start is not None:
+            t_start = self.start_step(fresh_start, "fresh_start")
+            x_init = obs.new_zeros(shape)
+        if t_start is not None:
             nfe = min(nfe, t_start + 1)
-        x = sample(lambda x_t, t: model(x_t, obs, t), self.schedule, (obs.shape[0], self.horizon, self.action_dim),
+        x = sample(lambda x_t, t: model(x_t, obs, t), self.schedule, shape,
                    nfe=nfe, sampler=sampler, prediction_type=self.prediction_type, clip=self.clip_sample,
                    generator=generator, device=obs.device, x_init=x_init, t_start=t_start)
         return self.action_normalizer.unnormalize(x)

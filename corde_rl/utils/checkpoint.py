@@ -4,9 +4,20 @@ from pathlib import Path
 import torch
 
 from corde_rl.concepts.autocgp import AutoCGPEncoder
+from corde_rl.concepts.himacon import HiMaConEncoder
+from corde_rl.concepts.reference import OracleConcepts, UniformConcepts
+from corde_rl.policies.corde import build_corde_policy
 from corde_rl.policies.diffusion import DiffusionPolicy
 
-KINDS = {"diffusion_policy": DiffusionPolicy, "autocgp": AutoCGPEncoder}
+KINDS = {"diffusion_policy": DiffusionPolicy, "autocgp": AutoCGPEncoder, "himacon": HiMaConEncoder,
+         "oracle": OracleConcepts, "none": UniformConcepts, "corde": build_corde_policy}
+
+
+def kind_of(module) -> str:
+    for kind, cls in KINDS.items():
+        if isinstance(cls, type) and type(module) is cls:
+            return kind
+    raise ValueError(f"no checkpoint kind for {type(module).__name__}; known: {sorted(KINDS)}")
 
 
 def save_checkpoint(path: str | Path, module, kind: str, config: dict | None = None, extra: dict | None = None) -> None:

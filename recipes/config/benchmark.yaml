@@ -1,4 +1,5 @@
-# Benchmarks. part=latency: time one action chunk per NFE and batch size, in one process.
+# Benchmarks. part=latency: one action chunk per NFE and batch size; part=experts: batched vs
+# looped LoRA experts and merged top-1 vs the teacher's forward. Each part in one process.
 defaults:
   - _self_
   - env: avoiding
@@ -17,6 +18,10 @@ latency:
   repeats: 20
   warmup: 3
   quality: true       # also evaluate success / entropy at each NFE (needs a checkpoint)
+experts_bench:        # part=experts: the LoRA ensemble of distill/corde.yaml's size
+  n_experts: 8
+  rank: 2
+  lora_mlp: false
 
 hydra:
   run:

@@ -38,3 +38,16 @@ def test_evidence_prefers_the_expert_closest_to_the_teacher():
     # the router's probabilities multiply in
     biased = log_evidence(teacher, experts, torch.tensor([[0.1, 0.1, 0.8]] * 2), temperature=0.25)
     assert torch.allclose(biased[0], torch.log_softmax(want + torch.log(torch.tensor([0.1, 0.1, 0.8])), -1))
+
+
+def test_relative_evidence_is_scale_free_and_ranks_experts_by_error():
+    teacher = torch.zeros(3, 4, 2)
+    expert = torch.randn(3, 5, 4, 2)
+    router = torch.full((3, 5), 0.2)
+    small = log_evidence(teacher, 1e-3 * expert, router, 0.1, relative=True)
+    large = log_evidence(teacher, expert, router, 0.1, relative=True)
+    assert torch.allclose(small, large, atol=1e-5)  # only error ratios matter
+    err = expert.pow(2).flatten(2).mean(-1)
+    assert torch.equal(large.argmax(-1), err.argmin(-1))
+    absolute = log_evidence(teacher, 1e-3 * expert, router, 0.1)
+    assert torch.allclose(absolute, torch.full_like(absolute, -torch.log(torch.tensor(5.0))), atol=1e-4)

@@ -55,6 +55,22 @@ def test_routed_and_merged_paths_equal_the_ensemble():
     assert torch.allclose(merged[:, 0], full[torch.arange(6), idx[:, 0]], atol=1e-5)
 
 
+@pytest.mark.parametrize("merged", [False, True])
+def test_rows_sharing_one_expert_take_the_single_expert_path_with_the_same_result(merged):
+    experts = LoRAExperts(trunk(), n_experts=4, rank=2, init_b_std=0.05, lora_mlp=True)
+    x, o, t = inputs(3)
+    full = experts(x, o, t)
+    if merged:
+        experts.merge()
+    idx = torch.full((3, 1), 2)
+    seen = []
+    hook = experts.lora_layers[0].register_forward_pre_hook(lambda m, a: seen.append(m.single_expert))
+    single = experts.forward_routed(x, o, t, idx)
+    hook.remove()
+    assert seen == [2] and experts.lora_layers[0].single_expert is None  # reset after the pass
+    assert torch.allclose(single[:, 0], full[:, 2], atol=1e-5)
+
+
 def test_only_lora_weights_are_trainable():
     experts = LoRAExperts(trunk(), n_experts=2, rank=2)
     trainable = {n for n, p in experts.named_parameters() if p.requires_grad}

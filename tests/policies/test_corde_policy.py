@@ -44,3 +44,18 @@ def test_bad_inference_settings():
         policy(top_k=5)
     with pytest.raises(ValueError, match="beta must be >= 0"):
         policy(beta=-1.0)
+
+
+def test_checkpoint_round_trip_rebuilds_the_same_sampler(tmp_path):
+    from corde_rl.concepts.reference import OracleConcepts
+    from corde_rl.modules.concept_prior import ConceptPriorNet
+    from corde_rl.utils.checkpoint import load_checkpoint, save_checkpoint
+    teacher, _, experts, router, _ = build()
+    prior = ConceptPriorNet(OracleConcepts((-0.5, 0.5), coordinate=3), 3, experts.n_experts, init_noise=1.0)
+    p = CoRDEPolicy(teacher, experts, router, prior, merged=True).eval()
+    obs = torch.randn(3, p.n_obs_steps, 4)
+    before = p.sample_chunk(obs, nfe=2, generator=torch.Generator().manual_seed(0))
+    save_checkpoint(tmp_path / "corde.pt", p, "corde")
+    loaded, payload = load_checkpoint(tmp_path / "corde.pt")
+    after = loaded.eval().sample_chunk(obs, nfe=2, generator=torch.Generator().manual_seed(0))
+    assert payload["kind"] == "corde" and loaded.merged and torch.allclose(before, after, atol=1e-5)

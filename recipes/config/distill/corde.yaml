@@ -6,13 +6,26 @@ init_b_std: 0.0       # B = 0: every expert starts as the teacher
 router_hidden: 128
 lambda_max: 4.0
 evidence_temperature: 0.1
+relative_evidence: true   # errors divided by their mean over the K experts (per sample)
 steps: 2000
 batch_size: 64
 lr_experts: 1.0e-3
 lr_router: 1.0e-3
 data_weight: 0.0
+# low-NFE objective: experts match the epsilon that jumps to the end of the teacher's
+# target_steps-step DDIM chain (target_steps: 1 = plain score matching on the teacher's epsilon)
+target_steps: 16
+fresh_start: 0.8      # fresh plans start from noise at 80% of the schedule (alpha-bar 0.10), not the last step
+fresh_fraction: 0.5   # share of each batch drawn as such fresh starts; the rest is data noised to t <= fresh step
+mapping_init: assignment  # concept c leans on one expert (peak mass mapping_init_peak); uniform | identity
+mapping_init_peak: 0.5
+mapping_init_noise: 0.0   # logit noise for mapping_init=uniform
+mapping_warmup: 500   # P_CE held at its initial value for these steps
 mapping_alpha: 0.1    # Dirichlet smoothing of the P_CE counts
 mapping_eta: 0.05     # EMA rate of P_CE
-mapping_init_noise: 0.5
 beta: 1.0             # inference: logits + beta * log p_struct
 top_k: 1
+eval:                 # CoRDE's own sampling (the teacher keeps eval/*)
+  nfe: 1
+  sampler: ddim
+  nfe_sweep: []      # more NFEs to evaluate (seeds of eval/*), e.g. [2, 4, 8]

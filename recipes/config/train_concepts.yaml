@@ -1,0 +1,17 @@
+# A label-free concept encoder on the demonstrations (cached by config), with NMI vs the phases.
+defaults:
+  - _self_
+  - data: avoiding
+  - concepts: autocgp
+  - budget: default
+
+seed: 0
+device: auto
+cache_dir: cache
+progress: true
+
+hydra:
+  run:
+    dir: outputs/${hydra:job.config_name}/${now:%Y-%m-%d_%H-%M-%S}
+  job:
+    chdir: false

@@ -108,6 +108,55 @@ def get_teacher(cfg, dataset, cache_dir, device, logger=None, progress: bool = T
     return teacher, path, True
 
 
+def corde_pipeline(d, teacher: DiffusionPolicy, policy):
+    """The distillation step (one TensorDictSequential) over a CoRDE policy's parts, from ``cfg.distill``."""
+    from corde_rl.modules.pipeline import make_corde_pipeline
+
+    fresh_step = teacher.start_step(float(d.fresh_start), "distill.fresh_start")
+    return make_corde_pipeline(teacher, policy.prior, policy.experts, policy.router, float(d.lambda_max),
+                               float(d.evidence_temperature), (0, fresh_step + 1), int(d.target_steps), fresh_step,
+                               float(d.fresh_fraction), bool(d.relative_evidence))
+
+
+def get_corde(cfg, teacher: DiffusionPolicy, encoder, buffer, cache_dir, device, logger=None,
+              progress: bool = True, retrain: bool = False) -> tuple:
+    """CoRDE distilled from ``teacher`` with ``cfg.distill``: trained once, then cached by the configs
+    that shape it (inference-only settings excluded). Returns (policy, checkpoint path, trained now)."""
+    from omegaconf import OmegaConf
+
+    from corde_rl.distill import train_corde
+    from corde_rl.modules.concept_prior import ConceptPriorNet
+    from corde_rl.nets.lora_experts import LoRAExperts
+    from corde_rl.nets.router import RouterNet
+    from corde_rl.objectives.corde import CoRDELoss
+    from corde_rl.policies.corde import CoRDEPolicy
+    from corde_rl.utils.checkpoint import load_checkpoint, save_checkpoint
+
+    d = cfg.distill
+    inference_only = ("beta", "top_k", "eval")
+    parts = {k: OmegaConf.to_container(cfg[k], resolve=True) for k in ("data", "model", "diffusion", "optim", "concepts")}
+    parts["distill"] = {k: v for k, v in OmegaConf.to_container(d, resolve=True).items() if k not in inference_only}
+    path = cache_path(cache_dir, "corde", parts, cfg.seed, avoiding_xml()) / "corde.pt"
+    merged = int(d.top_k) == 1
+    if path.exists() and not retrain:
+        policy, _ = load_checkpoint(path, map_location=device)
+        policy.beta, policy.top_k, policy.merged = float(d.beta), int(d.top_k), merged
+        return policy.eval(), path, False
+    generator = torch.Generator().manual_seed(int(cfg.seed))
+    prior = ConceptPriorNet(encoder, int(cfg.concepts.n_concepts), int(d.n_experts), str(d.mapping_init),
+                            float(d.mapping_init_noise), generator, float(d.mapping_init_peak))
+    experts = LoRAExperts(teacher.denoiser, int(d.n_experts), int(d.rank), float(d.alpha), bool(d.lora_mlp),
+                          float(d.init_b_std))
+    router = RouterNet(teacher.obs_dim, teacher.n_obs_steps, int(d.n_experts), int(d.router_hidden))
+    policy = CoRDEPolicy(teacher, experts, router, prior, float(d.beta), int(d.top_k), merged).to(device)
+    train_corde(corde_pipeline(d, teacher, policy), CoRDELoss(float(d.data_weight)), prior, experts, router, buffer,
+                int(d.steps), float(d.lr_experts), float(d.lr_router), float(d.mapping_alpha), float(d.mapping_eta),
+                int(d.mapping_warmup), logger=logger, device=device, progress=progress)
+    save_checkpoint(path, policy, "corde", parts,
+                    {"eval": {"nfe": int(d.eval.nfe), "sampler": str(d.eval.sampler), "fresh_start": d.fresh_start}})
+    return policy.eval(), path, True
+
+
 CONCEPT_KINDS = ("autocgp", "himacon", "oracle", "none")
 
 

@@ -1,32 +1,42 @@
 """CoRDE distillation on Avoiding: `python recipes/distill_corde.py` (budget=smoke: under a minute)."""
 import json
+import shutil
 from pathlib import Path
 
 import hydra
+import numpy as np
 import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from corde_envs.avoiding import AvoidingTask
-from corde_rl.builders import (evaluate_over_seeds, get_concept_encoder, get_demos, get_teacher, make_replay_buffer,
-                               resolve_device)
-from corde_rl.distill import train_corde
-from corde_rl.metrics.plots import plot_mapping
+from corde_envs.avoiding.demonstrator import phase_of_y
+from corde_rl.builders import (corde_pipeline, evaluate_over_seeds, get_concept_encoder, get_corde, get_demos,
+                               get_teacher, make_replay_buffer, resolve_device)
+from corde_rl.metrics.expert_usage import plot_usage_along_field, rollout_experts, stage_alignment
+from corde_rl.metrics.plots import plot_labels_on_paths, plot_mapping
 from corde_rl.metrics.routing import routing_diagnostics
-from corde_rl.modules.concept_prior import ConceptPriorNet
-from corde_rl.modules.pipeline import make_corde_pipeline
-from corde_rl.nets.lora_experts import LoRAExperts
-from corde_rl.nets.router import RouterNet
-from corde_rl.objectives.corde import CoRDELoss
 from corde_rl.policies.corde import CoRDEPolicy
 from corde_rl.utils import seed_everything
-from corde_rl.utils.checkpoint import save_checkpoint
 from corde_rl.utils.logging import make_logger
 from corde_rl.utils.timing import median_ms
 
 
 def count(params) -> int:
     return sum(p.numel() for p in params)
+
+
+def rollout_report(policy: CoRDEPolicy, result, run_dir: Path, device) -> dict:
+    """The active expert at every step of the first seed's rollouts: pictures and stage alignment."""
+    experts = rollout_experts(policy.route, result, device)
+    k = policy.experts.n_experts
+    steps = np.concatenate(experts)
+    plot_labels_on_paths(np.concatenate([p[: len(e)] for e, p in zip(experts, result.paths)]), steps,
+                         run_dir / "rollouts_by_expert.png", "CoRDE rollouts, coloured by the active expert", "expert")
+    plot_usage_along_field(experts, result.paths, k, run_dir / "expert_usage.png")
+    usage = np.bincount(steps, minlength=k) / len(steps)
+    return {"stage_nmi": stage_alignment(experts, result.paths, phase_of_y), "usage": usage.tolist(),
+            "usage_min": float(usage.min()), "ppl": float(np.exp(-(usage * np.log(np.maximum(usage, 1e-12))).sum()))}
 
 
 @hydra.main(config_path="config", config_name="distill_corde", version_base="1.3")
@@ -44,29 +54,17 @@ def main(cfg: DictConfig) -> dict:
     buffer = make_replay_buffer(dataset, cfg.data.n_obs_steps, cfg.data.horizon, int(d.batch_size))
     encoder = get_concept_encoder(cfg, dataset, buffer, cfg.cache_dir, device, cfg.progress)
 
-    generator = torch.Generator().manual_seed(int(cfg.seed))
-    prior = ConceptPriorNet(encoder, int(cfg.concepts.n_concepts), int(d.n_experts), str(d.mapping_init),
-                            float(d.mapping_init_noise), generator, float(d.mapping_init_peak)).to(device)
-    experts = LoRAExperts(teacher.denoiser, int(d.n_experts), int(d.rank), float(d.alpha), bool(d.lora_mlp),
-                          float(d.init_b_std)).to(device)
-    router = RouterNet(AvoidingTask.obs_dim, int(cfg.data.n_obs_steps), int(d.n_experts), int(d.router_hidden)).to(device)
-    fresh_step = teacher.start_step(float(d.fresh_start), "distill.fresh_start")
-    pipeline = make_corde_pipeline(teacher, prior, experts, router, float(d.lambda_max), float(d.evidence_temperature),
-                                   (0, fresh_step + 1), int(d.target_steps), fresh_step, float(d.fresh_fraction),
-                                   bool(d.relative_evidence))
-    train_corde(pipeline, CoRDELoss(float(d.data_weight)), prior, experts, router, buffer, int(d.steps),
-                float(d.lr_experts), float(d.lr_router), float(d.mapping_alpha), float(d.mapping_eta),
-                int(d.mapping_warmup), logger=logger, device=device, progress=cfg.progress)
-
+    policy, corde_path, _ = get_corde(cfg, teacher, encoder, buffer, cfg.cache_dir, device, logger, cfg.progress,
+                                      bool(cfg.retrain_corde))
+    shutil.copy2(corde_path, run_dir / "corde.pt")
+    experts, router, prior = policy.experts, policy.router, policy.prior
     with torch.no_grad():
-        td = pipeline(buffer.sample(4096).to(device))
+        td = corde_pipeline(d, teacher, policy)(buffer.sample(4096).to(device))
     routing = routing_diagnostics(td["router_probs"], td["responsibility"])
     plot_mapping(prior.mapping.cpu(), run_dir / "p_ce.png")
-    policy = CoRDEPolicy(teacher, experts, router, prior, float(d.beta), int(d.top_k), merged=int(d.top_k) == 1)
-    save_checkpoint(run_dir / "corde.pt", policy, "corde", OmegaConf.to_container(cfg, resolve=True),
-                    {"eval": {"nfe": int(d.eval.nfe), "sampler": str(d.eval.sampler), "fresh_start": d.fresh_start}})
     corde_eval = OmegaConf.merge(cfg.eval, {"nfe": d.eval.nfe, "sampler": d.eval.sampler, "fresh_start": d.fresh_start})
-    summary, per_seed, _ = evaluate_over_seeds(policy, corde_eval, device)
+    summary, per_seed, results = evaluate_over_seeds(policy, corde_eval, device)
+    rollout = rollout_report(policy, results[0], run_dir, device)
     sweep = {int(n): evaluate_over_seeds(policy, corde_eval, device, nfe=int(n))[0] for n in d.eval.nfe_sweep}
     teacher_summary, _, _ = evaluate_over_seeds(teacher, cfg.eval, device)
     obs = torch.randn(1, teacher.n_obs_steps, teacher.obs_dim, device=device) * 0.01 + dataset["observation"][0].to(device)
@@ -75,7 +73,7 @@ def main(cfg: DictConfig) -> dict:
         "usage_min": routing["usage_min"], "params_experts": count(experts.lora_parameters()),
         "params_router": count(router.parameters()), "params_trunk": count(teacher.parameters()),
         "latency_ms_nfe1": median_ms(lambda: policy.sample_chunk(obs, nfe=1, fresh_start=d.fresh_start), 20, 3, device),
-        "nfe_sweep": sweep,
+        "nfe_sweep": sweep, "rollout_routing": rollout,
         "per_seed": per_seed} | {f"teacher_{k}": v for k, v in teacher_summary.items()}
     metrics["experts_over_trunk"] = metrics["params_experts"] / metrics["params_trunk"]
     (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
@@ -85,6 +83,8 @@ def main(cfg: DictConfig) -> dict:
               f"{m['task_entropy']:>11.3f} ± {m['task_entropy_std']:.3f}")
     print(f"H_route {routing['h_route']:.3f}  H_post {routing['h_post']:.3f}  PPL {routing['ppl']:.2f}  "
           f"experts/trunk params {metrics['experts_over_trunk']:.3f}")
+    print(f"rollouts (seed {per_seed[0]['seed']}): expert usage min {rollout['usage_min']:.3f}, "
+          f"PPL {rollout['ppl']:.2f}, NMI(active expert, phase) {rollout['stage_nmi']:.3f}")
     print(f"run directory: {run_dir}")
     return metrics
 

@@ -87,9 +87,35 @@ def test_distill_corde_smoke_reuses_cached_demos_and_teacher(teacher_run):
                 "params_trunk", "latency_ms_nfe1", "teacher_success_rate", "teacher_task_entropy"):
         assert key in metrics, key
     assert metrics["params_experts"] < metrics["params_trunk"] and 1.0 <= metrics["ppl"] <= 8.0
-    assert (base / "corde" / "p_ce.png").exists()
+    for picture in ("p_ce.png", "rollouts_by_expert.png", "expert_usage.png"):
+        assert (base / "corde" / picture).stat().st_size > 1000, picture
+    assert 0.0 <= metrics["rollout_routing"]["stage_nmi"] <= 1.0
     assert len(list((base / "cache" / "teacher").iterdir())) == 1  # the smoke teacher, trained once
     assert "corde" in proc.stdout
+    # a rerun reuses the distilled experts: same checkpoint bytes, same routing diagnostics
+    again, _ = run_cached("distill_corde", base, "corde_again", "distill.beta=0.5")
+    assert len(list((base / "cache" / "corde").iterdir())) == 1
+    assert again["h_post"] == pytest.approx(metrics["h_post"], abs=0.05) and again["params_experts"] == metrics[
+        "params_experts"]
+
+
+def test_experts_benchmark_and_corde_checkpoint_evaluation(teacher_run):
+    base, run_dir, _ = teacher_run
+    out = base / "bench_experts"
+    run_recipe("benchmark", "part=experts", f"checkpoint={run_dir / 'teacher.pt'}", "budget=smoke",
+               "latency.repeats=2", "latency.warmup=1", f"hydra.run.dir={out}")
+    metrics = json.loads((out / "metrics.json").read_text())
+    for b in (1, 64):
+        assert metrics[f"loop_over_ensemble_b{b}"] > 0 and metrics[f"merged_over_teacher_b{b}"] > 0
+
+
+def test_train_concepts_reports_nmi_for_each_kind(teacher_run):
+    base, _, _ = teacher_run
+    for kind in ("himacon", "oracle"):
+        metrics, _ = run_cached("train_concepts", base, f"concepts_{kind}", f"concepts={kind}")
+        assert 0.0 <= metrics["nmi_phase"] <= 1.0 and (base / f"concepts_{kind}" / "concepts.png").exists()
+        if kind == "oracle":
+            assert metrics["nmi_phase"] == pytest.approx(1.0)
 
 
 def test_wandb_logger_offline(tmp_path):

@@ -25,6 +25,8 @@ class RolloutResult:
     paths: list  # E arrays [T_e, 2] of end-effector xy
     clipped_actions: int
     seconds: float
+    observations: list | None = None  # E arrays [T_e, n_obs, O]: the history each action was chosen from
+    replans: list | None = None  # E bool arrays [T_e]: a new plan was drawn at that step
 
     def metrics(self) -> dict:
         ok = self.modes[self.success]
@@ -57,6 +59,15 @@ def first_episodes(batch) -> tuple[np.ndarray, ...]:
     return success, collision, modes, first + 1, paths
 
 
+def first_episode_inputs(batch) -> tuple[list, list]:
+    """Per env, over its first episode: the observation histories and the steps that replanned."""
+    done = batch.get(("next", "done")).squeeze(-1).cpu().numpy()
+    first = np.where(done.any(1), done.argmax(1), done.shape[1] - 1)
+    obs = batch.get("observation").cpu().numpy()
+    replan = (batch.get("chunk_step").cpu().numpy() == 1)  # the actor's position after a fresh plan
+    return [obs[i, : first[i] + 1] for i in range(len(first))], [replan[i, : first[i] + 1] for i in range(len(first))]
+
+
 def evaluate_avoiding(predict_chunk, n_obs_steps: int, n_action_steps: int, horizon: int, action_dim: int = 2,
                       n_episodes: int = 480, seed: int = 0, max_steps: int = MAX_STEPS, warm_start: bool = False,
                       device="cpu") -> RolloutResult:
@@ -72,5 +83,6 @@ def evaluate_avoiding(predict_chunk, n_obs_steps: int, n_action_steps: int, hori
     seconds = time.perf_counter() - start
     collector.shutdown()
     success, collision, modes, lengths, paths = first_episodes(batch)
+    observations, replans = first_episode_inputs(batch)
     clipped = env.base_env.clipped_count
-    return RolloutResult(success, collision, modes, lengths, paths, clipped, seconds)
+    return RolloutResult(success, collision, modes, lengths, paths, clipped, seconds, observations, replans)

@@ -16,7 +16,8 @@ seed: 0
 device: auto
 cache_dir: cache
 progress: true
-retrain: false
+retrain: false        # retrain the teacher even when cached
+retrain_corde: false  # redistil CoRDE even when cached
 
 hydra:
   run:

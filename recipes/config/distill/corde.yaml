@@ -1,5 +1,5 @@
 n_experts: 8          # K
-rank: 2               # LoRA rank r (2: all 8 experts together are 16% of the trunk)
+rank: 3               # LoRA rank r (3: all 8 experts together are 24.4% of the trunk; 2: 16%)
 alpha: 8.0            # LoRA scale alpha / r
 lora_mlp: false       # LoRA on the MLP layers too
 init_b_std: 0.0       # B = 0: every expert starts as the teacher
@@ -28,4 +28,4 @@ top_k: 1
 eval:                 # CoRDE's own sampling (the teacher keeps eval/*)
   nfe: 1
   sampler: ddim
-  nfe_sweep: []      # more NFEs to evaluate (seeds of eval/*), e.g. [2, 4, 8]
+  nfe_sweep: [2, 4, 8]  # also evaluated on the seeds of eval/* ([] to skip)

@@ -1,0 +1,1 @@
+"""The E-step and P_CE maths of CoRDE (pure functions on tensors)."""

@@ -149,9 +149,11 @@ def get_corde(cfg, teacher: DiffusionPolicy, encoder, buffer, cache_dir, device,
                           float(d.init_b_std))
     router = RouterNet(teacher.obs_dim, teacher.n_obs_steps, int(d.n_experts), int(d.router_hidden))
     policy = CoRDEPolicy(teacher, experts, router, prior, float(d.beta), int(d.top_k), merged).to(device)
-    train_corde(corde_pipeline(d, teacher, policy), CoRDELoss(float(d.data_weight)), prior, experts, router, buffer,
+    loss = CoRDELoss(float(d.data_weight), str(d.loss_weighting), teacher.schedule)
+    train_corde(corde_pipeline(d, teacher, policy), loss, prior, experts, router, buffer,
                 int(d.steps), float(d.lr_experts), float(d.lr_router), float(d.mapping_alpha), float(d.mapping_eta),
-                int(d.mapping_warmup), logger=logger, device=device, progress=progress)
+                int(d.mapping_warmup), logger=logger, device=device, progress=progress,
+                cosine_lr=bool(d.cosine_lr))
     save_checkpoint(path, policy, "corde", parts,
                     {"eval": {"nfe": int(d.eval.nfe), "sampler": str(d.eval.sampler), "fresh_start": d.fresh_start}})
     return policy.eval(), path, True

@@ -10,14 +10,16 @@ from corde_rl.utils.logging import log_metrics
 def train_corde(pipeline, loss_module, prior, experts, router, buffer, steps: int, lr_experts: float = 1e-3,
                 lr_router: float = 1e-3, mapping_alpha: float = 0.1, mapping_eta: float = 0.05,
                 mapping_warmup: int = 0, logger=None, log_every: int = 100, device="cpu",
-                progress: bool = True) -> dict:
+                progress: bool = True, cosine_lr: bool = True) -> dict:
     """Trains the LoRA experts, the router and P_CE in place; returns the last diagnostics.
 
     P_CE stays at its initial value for the first ``mapping_warmup`` steps, so that the experts
     first specialise under it; updated from the start, uniform evidence flattens it to uniform.
+    ``cosine_lr``: both learning rates decay to 0 along a cosine over ``steps``.
     """
     optimizer = torch.optim.Adam([{"params": list(experts.lora_parameters()), "lr": lr_experts},
                                   {"params": list(router.parameters()), "lr": lr_router}])
+    scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, max(steps, 1)) if cosine_lr else None
     diagnostics = {}
     bar = tqdm(range(steps), desc="corde", disable=not progress, mininterval=2.0)
     for step in bar:
@@ -26,6 +28,8 @@ def train_corde(pipeline, loss_module, prior, experts, router, buffer, steps: in
         optimizer.zero_grad(set_to_none=True)
         (losses["loss_expert"] + losses["loss_router"]).backward()  # disjoint parameters
         optimizer.step()
+        if scheduler is not None:
+            scheduler.step()
         counts = all_reduce_counts(soft_counts(td["concept_probs"], td["responsibility"].detach()))
         if step >= mapping_warmup:
             prior.update_mapping(counts, mapping_alpha, mapping_eta)

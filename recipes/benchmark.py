@@ -11,7 +11,7 @@ from pathlib import Path
 import hydra
 import torch
 from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from corde_envs.avoiding import AvoidingTask
 from corde_rl.builders import evaluate_over_seeds, make_teacher, resolve_device
@@ -30,29 +30,51 @@ def load_teacher(cfg: DictConfig, device):
     return policy.eval()
 
 
+def time_policy(name: str, policy, cfg: DictConfig, device, nfes, eval_cfg, sample_kwargs: dict) -> tuple[dict, list]:
+    """Latency of one chunk per NFE and batch size (+ success / entropy per NFE) for one policy."""
+    metrics, rows = {}, []
+    for nfe in nfes:
+        row = {"nfe": int(nfe)}
+        for batch in cfg.latency.batch_sizes:
+            obs = torch.randn(int(batch), policy.n_obs_steps, AvoidingTask.obs_dim, device=device)
+            ms = median_ms(lambda: policy.sample_chunk(obs, nfe=int(nfe), **sample_kwargs),
+                           cfg.latency.repeats, cfg.latency.warmup, device)
+            metrics[f"latency_ms_{name}_nfe{nfe}_b{batch}"] = row[f"b{batch}"] = ms
+        if cfg.latency.quality and eval_cfg is not None:
+            summary, _, _ = evaluate_over_seeds(policy, eval_cfg, device, nfe=int(nfe))
+            for key in ("success_rate", "success_rate_std", "task_entropy", "task_entropy_std"):
+                metrics[f"{name}_nfe{nfe}_{key}"] = row[key] = summary[key]
+        rows.append(row)
+    metrics[f"latency_ms_{name}_nfe1"] = metrics.get(f"latency_ms_{name}_nfe1_b{cfg.latency.batch_sizes[0]}")
+    return metrics, rows
+
+
 def latency_part(cfg: DictConfig, device) -> dict:
     policy = load_teacher(cfg, device)
     metrics = {"part": "latency", "device": str(device), "threads": torch.get_num_threads(),
-               "checkpoint": cfg.checkpoint}
-    rows = []
-    for nfe in cfg.latency.nfes:
-        row = {"nfe": int(nfe)}
-        for batch in cfg.latency.batch_sizes:
-            obs = torch.randn(int(batch), policy.n_obs_steps, policy.obs_dim, device=device)
-            ms = median_ms(lambda: policy.sample_chunk(obs, nfe=int(nfe), sampler=cfg.eval.sampler),
-                           cfg.latency.repeats, cfg.latency.warmup, device)
-            metrics[f"latency_ms_teacher_nfe{nfe}_b{batch}"] = ms
-            row[f"b{batch}"] = ms
-        if cfg.checkpoint and cfg.latency.quality:
-            summary, _, _ = evaluate_over_seeds(policy, cfg.eval, device, nfe=int(nfe))
-            for key in ("success_rate", "success_rate_std", "task_entropy", "task_entropy_std"):
-                metrics[f"teacher_nfe{nfe}_{key}"] = row[key] = summary[key]
-        rows.append(row)
-    metrics["latency_ms_teacher_nfe1"] = metrics.get(f"latency_ms_teacher_nfe1_b{cfg.latency.batch_sizes[0]}")
-    print(f"teacher latency per action chunk (ms, median of {cfg.latency.repeats}; {device}, "
-          f"{metrics['threads']} threads):")
-    for row in rows:
-        print("  " + "  ".join(f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()))
+               "checkpoint": cfg.checkpoint, "corde_checkpoint": cfg.corde_checkpoint}
+    timed, rows = time_policy("teacher", policy, cfg, device, cfg.latency.nfes, cfg.eval if cfg.checkpoint else None,
+                              {"sampler": cfg.eval.sampler})
+    metrics |= timed
+    tables = {"teacher": rows}
+    if cfg.corde_checkpoint:  # timed in this same process, so the ratios below compare like with like
+        corde, payload = load_checkpoint(cfg.corde_checkpoint, map_location=device)
+        own = payload.get("extra", {}).get("eval", {})
+        corde_eval = OmegaConf.merge(cfg.eval, own)
+        timed, tables["corde"] = time_policy("corde", corde.eval(), cfg, device, cfg.latency.corde_nfes, corde_eval,
+                                             {"sampler": own.get("sampler", "ddim"),
+                                              "fresh_start": own.get("fresh_start")})
+        metrics |= timed
+        for b in cfg.latency.batch_sizes:
+            metrics[f"teacher_nfe64_over_corde_nfe1_b{b}"] = (metrics.get(f"latency_ms_teacher_nfe64_b{b}", float("nan"))
+                                                              / metrics[f"latency_ms_corde_nfe1_b{b}"])
+    for name, table in tables.items():
+        print(f"{name} latency per action chunk (ms, median of {cfg.latency.repeats}; {device}, "
+              f"{metrics['threads']} threads):")
+        for row in table:
+            print("  " + "  ".join(f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()))
+    for key in sorted(k for k in metrics if k.startswith("teacher_nfe64_over")):
+        print(f"{key}: {metrics[key]:.1f}")
     return metrics
 
 

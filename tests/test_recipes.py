@@ -97,6 +97,13 @@ def test_distill_corde_smoke_reuses_cached_demos_and_teacher(teacher_run):
     assert len(list((base / "cache" / "corde").iterdir())) == 1
     assert again["h_post"] == pytest.approx(metrics["h_post"], abs=0.05) and again["params_experts"] == metrics[
         "params_experts"]
+    # the latency benchmark times teacher and CoRDE in one process, with quality beside each NFE
+    out = base / "bench_corde"
+    run_recipe("benchmark", "part=latency", f"checkpoint={base / 'teacher' / 'teacher.pt'}",
+               f"corde_checkpoint={base / 'corde' / 'corde.pt'}", "budget=smoke", "latency.repeats=2",
+               "latency.warmup=1", "latency.nfes=[1,64]", "latency.corde_nfes=[1,2]", f"hydra.run.dir={out}")
+    bench = json.loads((out / "metrics.json").read_text())
+    assert bench["teacher_nfe64_over_corde_nfe1_b1"] > 1 and "corde_nfe2_success_rate" in bench
 
 
 def test_experts_benchmark_and_corde_checkpoint_evaluation(teacher_run):

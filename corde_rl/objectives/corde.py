@@ -4,6 +4,12 @@ loss_expert = E[ sum_z q*(z) ||eps_T - eps_z||^2 ]   (+ data_weight * E[ sum_z q
 loss_router = E[ KL(q* || q_psi) ]
 q* is detached in both; the expert term never reaches the router (its inputs are the expert
 and teacher predictions only) and the router term never reaches the experts.
+
+``weighting="truncated_snr"`` (with the noise schedule) weighs each sample's epsilon error by
+max(1, 1 / SNR_t) = max(1, (1 - ab_t) / ab_t), i.e. its clean-sample error truncated at SNR 1
+(the weighting of Salimans & Ho's progressive distillation): at high noise, where a one-step
+student's output x0 = (x_t - sqrt(1 - ab) eps) / sqrt(ab) amplifies epsilon errors, the loss
+counts them as x0 errors instead of letting the low-noise samples dominate.
 """
 from dataclasses import dataclass
 
@@ -28,15 +34,22 @@ class CoRDELoss(LossModule):
         teacher_eps: str = "teacher_eps"
         router_logits: str = "router_logits"
         noise: str = "noise"
+        timestep: str = "timestep"
 
     default_keys = _AcceptedKeys
     out_keys = ["loss_expert", "loss_router"]
 
-    def __init__(self, data_weight: float = 0.0):
+    WEIGHTINGS = ("uniform", "truncated_snr")
+
+    def __init__(self, data_weight: float = 0.0, weighting: str = "uniform", schedule=None):
         super().__init__()
         if data_weight < 0:
             raise ValueError(f"data_weight must be >= 0, got {data_weight}")
-        self.data_weight = data_weight
+        if weighting not in self.WEIGHTINGS:
+            raise ValueError(f"weighting must be one of {self.WEIGHTINGS}, got '{weighting}'")
+        if weighting != "uniform" and schedule is None:
+            raise ValueError(f"weighting='{weighting}' needs the noise schedule")
+        self.data_weight, self.weighting, self.schedule = data_weight, weighting, schedule
 
     def _forward_value_estimator_keys(self, **kwargs) -> None:
         pass
@@ -45,7 +58,14 @@ class CoRDELoss(LossModule):
     def in_keys(self):
         keys = [self.tensor_keys.responsibility, self.tensor_keys.expert_eps, self.tensor_keys.teacher_eps,
                 self.tensor_keys.router_logits]
-        return keys + ([self.tensor_keys.noise] if self.data_weight else [])
+        keys += [self.tensor_keys.noise] if self.data_weight else []
+        return keys + ([self.tensor_keys.timestep] if self.weighting != "uniform" else [])
+
+    def sample_weight(self, tensordict: TensorDictBase) -> torch.Tensor | float:
+        if self.weighting == "uniform":
+            return 1.0
+        ab = self.schedule.alpha_bar(tensordict.get(self.tensor_keys.timestep))
+        return ((1 - ab) / ab).clamp_min(1.0)
 
     @dispatch
     def forward(self, tensordict: TensorDictBase) -> TensorDict:
@@ -55,12 +75,13 @@ class CoRDELoss(LossModule):
         if expert_eps.shape[:2] != q.shape:
             raise ValueError(f"'{self.tensor_keys.expert_eps}' has shape {list(expert_eps.shape)}, "
                              f"expected [B, K, ...] with [B, K] = {list(q.shape)}")
+        weight = self.sample_weight(tensordict)
         per_expert = (expert_eps - teacher_eps.unsqueeze(1)).pow(2).flatten(2).mean(-1)
-        loss_expert = (q * per_expert).sum(-1).mean()
+        loss_expert = (weight * (q * per_expert).sum(-1)).mean()
         if self.data_weight:
             noise = tensordict.get(self.tensor_keys.noise).detach()
             data = (expert_eps - noise.unsqueeze(1)).pow(2).flatten(2).mean(-1)
-            loss_expert = loss_expert + self.data_weight * (q * data).sum(-1).mean()
+            loss_expert = loss_expert + self.data_weight * (weight * (q * data).sum(-1)).mean()
         log_router = torch.log_softmax(tensordict.get(self.tensor_keys.router_logits), -1)
         loss_router = (torch.special.xlogy(q, q) - q * log_router).sum(-1).mean()
         return TensorDict({"loss_expert": loss_expert, "loss_router": loss_router}, batch_size=[])

@@ -11,9 +11,11 @@ defaults:
 
 part: latency
 checkpoint: null      # a teacher checkpoint; null times an untrained teacher of the configured size
+corde_checkpoint: null  # part=latency: also time (and evaluate) this CoRDE policy (corde.pt), same process
 device: auto
 latency:
   nfes: [1, 8, 32, 64]
+  corde_nfes: [1, 2, 4, 8]
   batch_sizes: [1, 64]
   repeats: 20
   warmup: 3

@@ -87,3 +87,42 @@ def test_bad_settings_fail_at_construction():
         ConceptPriorNet(ToyEncoder(), 5, K)
     with pytest.raises(ValueError, match="K=4 experts but the ensemble has K=2"):
         make_corde_pipeline(teacher, prior, LoRAExperts(teacher.denoiser, 2, rank=2), router, 1.0, 0.1)
+
+
+def test_truncated_snr_weighting_counts_high_noise_errors_as_clean_sample_errors():
+    from corde_rl.diffusion import NoiseSchedule
+    schedule = NoiseSchedule(64)
+    t = torch.tensor([5, 50])
+    q = torch.tensor([[1.0, 0.0], [0.25, 0.75]])
+    expert = torch.randn(2, 2, 8, 2)
+    teacher = torch.randn(2, 8, 2)
+    td = TensorDict({"responsibility": q, "expert_eps": expert, "teacher_eps": teacher,
+                     "router_logits": torch.zeros(2, 2), "timestep": t}, [2])
+    ab = schedule.alpha_bar(t)
+    weight = torch.clamp((1 - ab) / ab, min=1.0)
+    assert weight[0] == 1.0 and weight[1] > 5  # low noise: plain epsilon error; high noise: x0 error
+    err = (expert - teacher[:, None]).pow(2).mean((-1, -2))
+    want = (weight * (q * err).sum(-1)).mean()
+    got = CoRDELoss(weighting="truncated_snr", schedule=schedule)(td)["loss_expert"]
+    assert torch.allclose(got, want)
+    with pytest.raises(ValueError, match="schedule"):
+        CoRDELoss(weighting="truncated_snr")
+
+
+class _Batches:
+    def sample(self):
+        return batch(16)
+
+
+@pytest.mark.parametrize("warmup", [0, 5])
+def test_p_ce_is_held_during_the_warm_up_and_learnt_after(warmup):
+    from corde_rl.distill import train_corde
+    torch.manual_seed(0)
+    teacher, prior, experts, router, pipe = build()
+    start = prior.mapping.clone()
+    b_start = [layer.lora_b.detach().clone() for layer in experts.lora_layers]
+    train_corde(pipe, CoRDELoss(), prior, experts, router, _Batches(), steps=5, mapping_warmup=warmup,
+                progress=False)
+    assert torch.allclose(prior.mapping.sum(-1), torch.ones(C))
+    assert torch.equal(prior.mapping, start) == (warmup == 5)
+    assert any(not torch.equal(layer.lora_b, b0) for layer, b0 in zip(experts.lora_layers, b_start))  # experts moved

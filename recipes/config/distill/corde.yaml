@@ -9,9 +9,11 @@ evidence_temperature: 0.1
 relative_evidence: true   # errors divided by their mean over the K experts (per sample)
 steps: 2000
 batch_size: 64
-lr_experts: 1.0e-3
+lr_experts: 3.0e-3
 lr_router: 1.0e-3
+cosine_lr: true       # both learning rates decay to 0 along a cosine
 data_weight: 0.0
+loss_weighting: truncated_snr  # per-sample max(1, 1/SNR_t) on the epsilon error; uniform: plain mean
 # low-NFE objective: experts match the epsilon that jumps to the end of the teacher's
 # target_steps-step DDIM chain (target_steps: 1 = plain score matching on the teacher's epsilon)
 target_steps: 16
@@ -28,4 +30,4 @@ top_k: 1
 eval:                 # CoRDE's own sampling (the teacher keeps eval/*)
   nfe: 1
   sampler: ddim
-  nfe_sweep: [2, 4, 8]  # also evaluated on the seeds of eval/* ([] to skip)
+  nfe_sweep: []      # more NFEs to evaluate on the seeds of eval/* (e.g. [2, 4, 8]; benchmark.py part=latency sweeps them)

@@ -6,6 +6,7 @@
 batched pass against a loop over the experts, and merged top-1 against one teacher forward.
 """
 import json
+import statistics
 from pathlib import Path
 
 import hydra
@@ -85,27 +86,32 @@ def experts_part(cfg: DictConfig, device) -> dict:
     experts = LoRAExperts(teacher.denoiser, int(b.n_experts), int(b.rank), lora_mlp=bool(b.lora_mlp),
                           init_b_std=0.02).to(device).eval()
     k = experts.n_experts
-    time = lambda fn: median_ms(fn, cfg.latency.repeats, cfg.latency.warmup, device)  # noqa: E731
+    rounds = int(b.rounds)
     metrics = {"part": "experts", "device": str(device), "threads": torch.get_num_threads(), "n_experts": k,
                "rank": int(b.rank), "checkpoint": cfg.checkpoint}
-    print(f"expert ensemble, K={k}, rank {int(b.rank)} (ms, median of {cfg.latency.repeats}; {device}, "
-          f"{metrics['threads']} threads):")
+    print(f"expert ensemble, K={k}, rank {int(b.rank)} (ms; per timing the median over {rounds} interleaved "
+          f"rounds of a {cfg.latency.repeats}-call median; {device}, {metrics['threads']} threads):")
     for batch in cfg.latency.batch_sizes:
         x = torch.randn(int(batch), teacher.horizon, teacher.action_dim, device=device)
         o = torch.randn(int(batch), teacher.n_obs_steps, teacher.obs_dim, device=device)
         t = torch.randint(0, teacher.schedule.num_steps, (int(batch),), device=device)
         one = lambda z: torch.full((int(batch), 1), z, device=device)  # noqa: E731
-        ensemble = time(lambda: experts(x, o, t))
-        loop = time(lambda: [experts.forward_routed(x, o, t, one(z)) for z in range(k)])
-        teacher_ms = time(lambda: teacher.denoiser(x, o, t))
-        experts.merge()
-        merged = time(lambda: experts.forward_routed(x, o, t, one(0)))
         mixed_index = torch.randint(0, k, (int(batch), 1), device=device)
-        merged_mixed = time(lambda: experts.forward_routed(x, o, t, mixed_index))
+        calls = {"ensemble": (False, lambda: experts(x, o, t)),
+                 "loop": (False, lambda: [experts.forward_routed(x, o, t, one(z)) for z in range(k)]),
+                 "teacher": (False, lambda: teacher.denoiser(x, o, t)),
+                 "merged_top1": (True, lambda: experts.forward_routed(x, o, t, one(0))),
+                 "merged_top1_mixed_experts": (True, lambda: experts.forward_routed(x, o, t, mixed_index))}
+        times = {name: [] for name in calls}
+        for _ in range(rounds):  # interleaved, so a burst of load on the shared machine hits every call alike
+            for name, (merged, fn) in calls.items():
+                experts.merge() if merged else experts.unmerge()
+                times[name].append(median_ms(fn, cfg.latency.repeats, cfg.latency.warmup, device))
         experts.unmerge()
-        row = {"ensemble": ensemble, "loop": loop, "loop_over_ensemble": loop / ensemble, "teacher": teacher_ms,
-               "merged_top1": merged, "merged_over_teacher": merged / teacher_ms,
-               "merged_top1_mixed_experts": merged_mixed, "merged_mixed_over_teacher": merged_mixed / teacher_ms}
+        row = {name: statistics.median(values) for name, values in times.items()}
+        row |= {"loop_over_ensemble": row["loop"] / row["ensemble"],
+                "merged_over_teacher": row["merged_top1"] / row["teacher"],
+                "merged_mixed_over_teacher": row["merged_top1_mixed_experts"] / row["teacher"]}
         metrics |= {f"{key}_b{batch}": value for key, value in row.items()}
         print(f"  batch {batch}: " + "  ".join(f"{key}={value:.3f}" for key, value in row.items()))
     return metrics

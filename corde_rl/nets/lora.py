@@ -34,6 +34,7 @@ class BatchedLoRALinear(nn.Module):
         self.expert_index: torch.Tensor | None = None
         self.single_expert: int | None = None
         self.merged_weight: torch.Tensor | None = None  # [K, d_out, d_in] while merged
+        self.merged_views: list[torch.Tensor] = []  # merged_weight[z] per expert, no indexing per call
 
     @property
     def merged(self) -> bool:
@@ -43,15 +44,21 @@ class BatchedLoRALinear(nn.Module):
         """Caches W_0 + scale B_z A_z for every expert (for routed top-1 inference)."""
         with torch.no_grad():
             self.merged_weight = self.base.weight + self.delta_weight()
+        self.merged_views = list(self.merged_weight.unbind(0))
 
     def unmerge(self) -> None:
-        self.merged_weight = None
+        self.merged_weight, self.merged_views = None, []
 
     def delta_weight(self) -> torch.Tensor:
         """[K, d_out, d_in] = scale * B_z A_z."""
         return self.scale * torch.bmm(self.lora_b, self.lora_a)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        z = self.single_expert
+        if z is not None:  # every row on one expert: no gathers (the batch-1 inference path)
+            if self.merged_views:
+                return F.linear(x, self.merged_views[z], self.base.bias)
+            return self.base(x) + self.scale * F.linear(F.linear(x, self.lora_a[z]), self.lora_b[z])
         idx = self.expert_index
         lead = x.shape[:-1]
         if idx is None:
@@ -62,11 +69,6 @@ class BatchedLoRALinear(nn.Module):
         else:
             if x.shape[0] != idx.shape[0]:
                 raise ValueError(f"routed input has {x.shape[0]} rows but expert_index has {idx.shape[0]}")
-            z = self.single_expert
-            if z is not None:
-                if self.merged:
-                    return F.linear(x, self.merged_weight[z], self.base.bias)
-                return self.base(x) + self.scale * F.linear(F.linear(x, self.lora_a[z]), self.lora_b[z])
             flat = x.reshape(idx.shape[0], -1, x.shape[-1])
             if self.merged:
                 weight = self.merged_weight[idx]

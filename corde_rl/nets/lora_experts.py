@@ -49,7 +49,9 @@ class LoRAExperts(nn.Module):
     def routing(self, expert_index: torch.Tensor | None):
         """Sets every layer's routing; rows that all pick one expert take the single-expert path."""
         single = None
-        if expert_index is not None and expert_index.numel() > 0 and bool((expert_index == expert_index[0]).all()):
+        if expert_index is not None and expert_index.numel() == 1:
+            single = int(expert_index.reshape(()))
+        elif expert_index is not None and expert_index.numel() > 0 and bool((expert_index == expert_index[0]).all()):
             single = int(expert_index[0])
         for layer in self.lora_layers:
             layer.expert_index, layer.single_expert = expert_index, single
@@ -81,10 +83,13 @@ class LoRAExperts(nn.Module):
     def forward_routed(self, noisy_action: torch.Tensor, observation: torch.Tensor, timestep: torch.Tensor,
                        expert_index: torch.Tensor) -> torch.Tensor:
         b, top = expert_index.shape
-        if expert_index.min() < 0 or expert_index.max() >= self.n_experts:
+        if not bool(((expert_index >= 0) & (expert_index < self.n_experts)).all()):
             raise ValueError(f"expert_index must be in [0, {self.n_experts}), got range "
                              f"[{int(expert_index.min())}, {int(expert_index.max())}]")
-        rep = lambda x: x.unsqueeze(1).expand(b, top, *x.shape[1:]).reshape(b * top, *x.shape[1:])  # noqa: E731
+        if top == 1:
+            rep = lambda x: x  # noqa: E731
+        else:
+            rep = lambda x: x.unsqueeze(1).expand(b, top, *x.shape[1:]).reshape(b * top, *x.shape[1:])  # noqa: E731
         with self.routing(expert_index.reshape(-1)):
             out = self.trunk(rep(noisy_action), rep(observation), rep(timestep))
         return out.reshape(b, top, *out.shape[1:])

@@ -22,8 +22,9 @@ latency:
   quality: true       # also evaluate success / entropy at each NFE (needs a checkpoint)
 experts_bench:        # part=experts: the LoRA ensemble of distill/corde.yaml's size
   n_experts: 8
-  rank: 2
+  rank: 3
   lora_mlp: false
+  rounds: 5           # each timing: the median of 5 rounds of `repeats` calls
 
 hydra:
   run:

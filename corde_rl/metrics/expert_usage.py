@@ -44,10 +44,11 @@ def plot_usage_along_field(experts: list[np.ndarray], paths: list[np.ndarray], n
     which = np.clip(np.digitize(y, edges) - 1, 0, bins - 1)
     counts = np.zeros((bins, n_experts))
     np.add.at(counts, (which, z), 1)
-    share = counts / np.maximum(counts.sum(1, keepdims=True), 1)
+    occupied = counts.sum(1) > 0  # bins no rollout reached are left out, not drawn as zero
+    share = counts[occupied] / counts[occupied].sum(1, keepdims=True)
     fig, ax = plt.subplots(figsize=(6, 3.2))
     cmap = plt.get_cmap("tab10" if n_experts <= 10 else "tab20", n_experts)
-    ax.stackplot((edges[:-1] + edges[1:]) / 2, share.T, colors=[cmap(k) for k in range(n_experts)],
+    ax.stackplot(((edges[:-1] + edges[1:]) / 2)[occupied], share.T, colors=[cmap(k) for k in range(n_experts)],
                  labels=[f"expert {k}" for k in range(n_experts)])
     ax.set_xlabel("end-effector y (m): progress from the start to the finish line (y > 0.35)")
     ax.set_ylabel("share of steps")

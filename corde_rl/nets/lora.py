@@ -1,7 +1,7 @@
 """K LoRA adapters on one frozen Linear, applied in one batched pass.
 
 ``W_z = W_0 + (alpha / r) B_z A_z`` with ``A [K, r, d_in]`` and ``B [K, d_out, r]``. The
-layer runs in one of three ways, set by ``expert_index`` (see ``LoRAExperts.routing``):
+layer runs in one of three ways, set by its ``routing`` state (see ``LoRAExperts.routing``):
 
 - ``None`` (ensemble): the input carries all K experts as its leading dim, [K, ..., d_in];
 - a tensor [N] (routed): the input is [N, ..., d_in] and row n uses expert ``expert_index[n]``
@@ -19,6 +19,17 @@ import torch.nn.functional as F
 from torch import nn
 
 
+class RoutingState:
+    """Which experts the rows of the next pass use: ``index`` [N] (None: the ensemble), ``single``
+    (an int when every row uses that one expert). A plain object, so setting it costs nothing."""
+
+    __slots__ = ("index", "single")
+
+    def __init__(self):
+        self.index: torch.Tensor | None = None
+        self.single: int | None = None
+
+
 class BatchedLoRALinear(nn.Module):
     def __init__(self, base: nn.Linear, n_experts: int, rank: int, alpha: float, init_b_std: float = 0.0):
         super().__init__()
@@ -31,8 +42,7 @@ class BatchedLoRALinear(nn.Module):
         self.n_experts, self.rank, self.scale = n_experts, rank, alpha / rank
         self.lora_a = nn.Parameter(torch.empty(n_experts, rank, d_in).uniform_(-1, 1) / math.sqrt(d_in))
         self.lora_b = nn.Parameter(torch.randn(n_experts, d_out, rank) * init_b_std)
-        self.expert_index: torch.Tensor | None = None
-        self.single_expert: int | None = None
+        self.routing = RoutingState()  # shared by all layers of one LoRAExperts (set once per pass)
         self.merged_weight: torch.Tensor | None = None  # [K, d_out, d_in] while merged
         self.merged_views: list[torch.Tensor] = []  # merged_weight[z] per expert, no indexing per call
 
@@ -44,7 +54,7 @@ class BatchedLoRALinear(nn.Module):
         """Caches W_0 + scale B_z A_z for every expert (for routed top-1 inference)."""
         with torch.no_grad():
             self.merged_weight = self.base.weight + self.delta_weight()
-        self.merged_views = list(self.merged_weight.unbind(0))
+        self.merged_views = [w.clone() for w in self.merged_weight.unbind(0)]  # plain tensors: cheaper dispatch
 
     def unmerge(self) -> None:
         self.merged_weight, self.merged_views = None, []
@@ -53,13 +63,21 @@ class BatchedLoRALinear(nn.Module):
         """[K, d_out, d_in] = scale * B_z A_z."""
         return self.scale * torch.bmm(self.lora_b, self.lora_a)
 
+    @property
+    def expert_index(self) -> torch.Tensor | None:
+        return self.routing.index
+
+    @property
+    def single_expert(self) -> int | None:
+        return self.routing.single
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        z = self.single_expert
+        z = self.routing.single
         if z is not None:  # every row on one expert: no gathers (the batch-1 inference path)
             if self.merged_views:
                 return F.linear(x, self.merged_views[z], self.base.bias)
             return self.base(x) + self.scale * F.linear(F.linear(x, self.lora_a[z]), self.lora_b[z])
-        idx = self.expert_index
+        idx = self.routing.index
         lead = x.shape[:-1]
         if idx is None:
             if x.shape[0] != self.n_experts:

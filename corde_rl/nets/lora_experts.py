@@ -6,7 +6,7 @@ import torch
 from torch import nn
 
 from corde_rl.nets.attention import Attention, FeedForward
-from corde_rl.nets.lora import BatchedLoRALinear
+from corde_rl.nets.lora import BatchedLoRALinear, RoutingState
 
 ATTENTION_PROJECTIONS = ("q", "k", "v", "out")
 MLP_PROJECTIONS = ("fc1", "fc2")
@@ -34,9 +34,11 @@ class LoRAExperts(nn.Module):
         if not targets:
             raise ValueError(f"{type(trunk).__name__} has no attention layers to put LoRA on")
         self.lora_layers = []
+        self.routing_state = RoutingState()
         for module, names in targets:
             for name in names:
                 layer = BatchedLoRALinear(getattr(module, name), n_experts, rank, alpha, init_b_std)
+                layer.routing = self.routing_state
                 setattr(module, name, layer)
                 self.lora_layers.append(layer)
 
@@ -53,13 +55,12 @@ class LoRAExperts(nn.Module):
             single = int(expert_index.reshape(()))
         elif expert_index is not None and expert_index.numel() > 0 and bool((expert_index == expert_index[0]).all()):
             single = int(expert_index[0])
-        for layer in self.lora_layers:
-            layer.expert_index, layer.single_expert = expert_index, single
+        state = self.routing_state
+        state.index, state.single = expert_index, single
         try:
             yield
         finally:
-            for layer in self.lora_layers:
-                layer.expert_index, layer.single_expert = None, None
+            state.index, state.single = None, None
 
     @property
     def merged(self) -> bool:

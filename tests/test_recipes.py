@@ -104,6 +104,12 @@ def test_distill_corde_smoke_reuses_cached_demos_and_teacher(teacher_run):
                "latency.warmup=1", "latency.nfes=[1,64]", "latency.corde_nfes=[1,2]", f"hydra.run.dir={out}")
     bench = json.loads((out / "metrics.json").read_text())
     assert bench["teacher_nfe64_over_corde_nfe1_b1"] > 1 and "corde_nfe2_success_rate" in bench
+    # evaluate.py takes CoRDE's own sampling from its checkpoint; the command line still wins
+    for name, extra in (("eval_corde", ()), ("eval_corde_nfe2", ("eval.nfe=2",))):
+        run_recipe("evaluate", f"checkpoint={base / 'corde' / 'corde.pt'}", "budget=smoke", *extra,
+                   f"hydra.run.dir={base / name}")
+        got = json.loads((base / name / "metrics.json").read_text())
+        assert got["sampler"] == "ddim" and got["fresh_start"] == 0.8 and got["nfe"] == (2 if extra else 1)
 
 
 def test_experts_benchmark_and_corde_checkpoint_evaluation(teacher_run):

@@ -139,8 +139,9 @@ def get_corde(cfg, teacher: DiffusionPolicy, encoder, buffer, cache_dir, device,
     path = cache_path(cache_dir, "corde", parts, cfg.seed, avoiding_xml()) / "corde.pt"
     merged = int(d.top_k) == 1
     if path.exists() and not retrain:
-        policy, _ = load_checkpoint(path, map_location=device)
-        policy.beta, policy.top_k, policy.merged = float(d.beta), int(d.top_k), merged
+        cached, _ = load_checkpoint(path, map_location=device)
+        policy = CoRDEPolicy(cached.teacher, cached.experts, cached.router, cached.prior, float(d.beta), int(d.top_k),
+                             merged)  # this run's inference settings, checked like any new policy
         return policy.eval(), path, False
     generator = torch.Generator().manual_seed(int(cfg.seed))
     prior = ConceptPriorNet(encoder, int(cfg.concepts.n_concepts), int(d.n_experts), str(d.mapping_init),

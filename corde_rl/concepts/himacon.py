@@ -19,12 +19,9 @@ from corde_rl.concepts.history import HistoryTransformer
 class HiMaConEncoder(HistoryTransformer):
     def __init__(self, obs_dim: int, n_obs_steps: int, n_concepts: int = 8, d_model: int = 64,
                  n_layers: int = 2, n_heads: int = 4, d_concept: int = 16, tau: float = 0.1):
-        if n_concepts < 2:
-            raise ValueError(f"n_concepts must be >= 2, got {n_concepts}")
-        super().__init__(obs_dim, n_obs_steps, d_model, n_layers, n_heads)
+        super().__init__(obs_dim, n_obs_steps, n_concepts, tau, d_model, n_layers, n_heads)
         self.hparams = dict(obs_dim=obs_dim, n_obs_steps=n_obs_steps, n_concepts=n_concepts, d_model=d_model,
                             n_layers=n_layers, n_heads=n_heads, d_concept=d_concept, tau=tau)
-        self.n_concepts, self.tau = n_concepts, tau
         self.head = nn.Linear(d_model, d_concept)
         self.register_buffer("centroids", F.normalize(torch.randn(n_concepts, d_concept), dim=-1))
 

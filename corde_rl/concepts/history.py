@@ -4,10 +4,17 @@ from torch import nn
 
 
 class HistoryTransformer(nn.Module):
-    """Raw history [B, n, O] -> min-max normalised -> transformer -> the latest step's feature [B, d]."""
+    """Raw history [B, n, O] -> min-max normalised -> transformer -> the latest step's feature [B, d].
 
-    def __init__(self, obs_dim: int, n_obs_steps: int, d_model: int = 64, n_layers: int = 2, n_heads: int = 4):
+    Subclasses turn the feature into ``p(c|o)`` over ``n_concepts`` with temperature ``tau``.
+    """
+
+    def __init__(self, obs_dim: int, n_obs_steps: int, n_concepts: int, tau: float, d_model: int = 64,
+                 n_layers: int = 2, n_heads: int = 4):
+        if n_concepts < 2:
+            raise ValueError(f"n_concepts must be >= 2, got {n_concepts}")
         super().__init__()
+        self.n_concepts, self.tau = n_concepts, tau
         self.obs_in = nn.Linear(obs_dim, d_model)
         self.pos = nn.Parameter(torch.randn(n_obs_steps, d_model) * 0.02)
         layer = nn.TransformerEncoderLayer(d_model, n_heads, 4 * d_model, dropout=0.0, batch_first=True, norm_first=True)

@@ -14,6 +14,7 @@ from corde_rl.data.replay import make_replay_buffer
 from corde_rl.metrics.entropy import task_entropy
 from corde_rl.metrics.rollouts import evaluate_avoiding
 from corde_rl.policies.diffusion import DiffusionPolicy
+from corde_rl.utils import seed_everything
 from corde_rl.utils.cache import cache_path
 
 __all__ = ["resolve_device", "get_demos", "make_teacher", "make_replay_buffer", "evaluate_over_seeds",
@@ -115,7 +116,20 @@ def corde_pipeline(d, teacher: DiffusionPolicy, policy):
     fresh_step = teacher.start_step(float(d.fresh_start), "distill.fresh_start")
     return make_corde_pipeline(teacher, policy.prior, policy.experts, policy.router, float(d.lambda_max),
                                float(d.evidence_temperature), (0, fresh_step + 1), int(d.target_steps), fresh_step,
-                               float(d.fresh_fraction), bool(d.relative_evidence))
+                               float(d.fresh_fraction), bool(d.relative_evidence), str(d.lambda_mode))
+
+
+# inference-only settings and the seed (keyed on its own) are not part of a distilled CoRDE's cache
+# key; settings added later are left out at their neutral value, so earlier entries stay valid
+CORDE_KEY_EXCLUDED = ("beta", "top_k", "eval", "seed")
+CORDE_KEY_NEUTRAL = {"lambda_mode": "confidence", "router_target": "responsibility"}
+
+
+def distill_seed(cfg) -> int:
+    """The distillation's seed: ``distill.seed``, or the run's ``seed`` when that is null (the teacher and
+    the concept encoder always use ``seed``, so distillation seeds can vary over one teacher)."""
+    own = cfg.distill.get("seed")
+    return int(cfg.seed if own is None else own)
 
 
 def get_corde(cfg, teacher: DiffusionPolicy, encoder, buffer, cache_dir, device, logger=None,
@@ -133,30 +147,59 @@ def get_corde(cfg, teacher: DiffusionPolicy, encoder, buffer, cache_dir, device,
     from corde_rl.utils.checkpoint import load_checkpoint, save_checkpoint
 
     d = cfg.distill
-    inference_only = ("beta", "top_k", "eval")
+    seed = distill_seed(cfg)
     parts = {k: OmegaConf.to_container(cfg[k], resolve=True) for k in ("data", "model", "diffusion", "optim", "concepts")}
-    parts["distill"] = {k: v for k, v in OmegaConf.to_container(d, resolve=True).items() if k not in inference_only}
-    path = cache_path(cache_dir, "corde", parts, cfg.seed, avoiding_xml()) / "corde.pt"
+    parts["distill"] = {k: v for k, v in OmegaConf.to_container(d, resolve=True).items()
+                        if k not in CORDE_KEY_EXCLUDED and CORDE_KEY_NEUTRAL.get(k, object()) != v}
+    path = cache_path(cache_dir, "corde", parts, seed, avoiding_xml()) / "corde.pt"
     merged = int(d.top_k) == 1
     if path.exists() and not retrain:
         cached, _ = load_checkpoint(path, map_location=device)
         policy = CoRDEPolicy(cached.teacher, cached.experts, cached.router, cached.prior, float(d.beta), int(d.top_k),
                              merged)  # this run's inference settings, checked like any new policy
         return policy.eval(), path, False
-    generator = torch.Generator().manual_seed(int(cfg.seed))
+    seed_everything(seed)  # LoRA A, the router and the batches: the distillation's own seed
+    generator = torch.Generator().manual_seed(seed)
     prior = ConceptPriorNet(encoder, int(cfg.concepts.n_concepts), int(d.n_experts), str(d.mapping_init),
                             float(d.mapping_init_noise), generator, float(d.mapping_init_peak))
     experts = LoRAExperts(teacher.denoiser, int(d.n_experts), int(d.rank), float(d.alpha), bool(d.lora_mlp),
                           float(d.init_b_std))
     router = RouterNet(teacher.obs_dim, teacher.n_obs_steps, int(d.n_experts), int(d.router_hidden))
     policy = CoRDEPolicy(teacher, experts, router, prior, float(d.beta), int(d.top_k), merged).to(device)
-    loss = CoRDELoss(float(d.data_weight), str(d.loss_weighting), teacher.schedule)
+    loss = CoRDELoss(float(d.data_weight), str(d.loss_weighting), teacher.schedule, str(d.router_target))
     train_corde(corde_pipeline(d, teacher, policy), loss, prior, experts, router, buffer,
                 int(d.steps), float(d.lr_experts), float(d.lr_router), float(d.mapping_alpha), float(d.mapping_eta),
                 int(d.mapping_warmup), logger=logger, device=device, progress=progress,
                 cosine_lr=bool(d.cosine_lr))
     save_checkpoint(path, policy, "corde", parts,
                     {"eval": {"nfe": int(d.eval.nfe), "sampler": str(d.eval.sampler), "fresh_start": d.fresh_start}})
+    return policy.eval(), path, True
+
+
+def get_vdd(cfg, teacher: DiffusionPolicy, buffer, cache_dir, device, logger=None, progress: bool = True,
+            retrain: bool = False) -> tuple:
+    """VDD distilled from ``teacher`` with ``cfg.vdd``: trained once, then cached (``vdd.gate`` is
+    inference-only). Returns (policy, checkpoint path, trained now)."""
+    from omegaconf import OmegaConf
+
+    from corde_rl.policies.vdd import VDDPolicy
+    from corde_rl.utils.checkpoint import load_checkpoint, save_checkpoint
+    from corde_rl.vdd_training import train_vdd
+
+    v = cfg.vdd
+    seed = int(cfg.seed if v.get("seed") is None else v.seed)
+    parts = {k: OmegaConf.to_container(cfg[k], resolve=True) for k in ("data", "model", "diffusion", "optim")}
+    parts["vdd"] = {k: x for k, x in OmegaConf.to_container(v, resolve=True).items() if k not in ("gate", "seed")}
+    path = cache_path(cache_dir, "vdd", parts, seed, avoiding_xml()) / "vdd.pt"
+    if path.exists() and not retrain:
+        cached, _ = load_checkpoint(path, map_location=device)
+        cached.gate = str(v.gate)
+        return cached.eval(), path, False
+    seed_everything(seed)
+    policy = VDDPolicy.from_teacher(teacher, str(v.gate), **OmegaConf.to_container(v.net, resolve=True)).to(device)
+    train_vdd(policy, teacher, buffer, int(v.steps), float(v.lr), float(v.lr_gate), int(v.expert_steps),
+              tuple(v.t_range), int(v.n_samples), bool(v.cosine_lr), logger, device=device, progress=progress)
+    save_checkpoint(path, policy, "vdd", parts)
     return policy.eval(), path, True
 
 

@@ -11,10 +11,11 @@ from omegaconf import DictConfig, OmegaConf
 
 from corde_envs.avoiding import AvoidingTask
 from corde_envs.avoiding.demonstrator import phase_of_y
-from corde_rl.builders import (corde_pipeline, evaluate_over_seeds, get_concept_encoder, get_corde, get_demos,
-                               get_teacher, make_replay_buffer, resolve_device)
+from corde_rl.builders import (corde_pipeline, distill_seed, evaluate_over_seeds, get_concept_encoder, get_corde,
+                               get_demos, get_teacher, make_replay_buffer, resolve_device)
 from corde_rl.metrics.expert_usage import plot_usage_along_field, rollout_experts, stage_alignment
 from corde_rl.metrics.plots import plot_labels_on_paths, plot_mapping
+from corde_rl.metrics.rollouts import save_rollouts
 from corde_rl.metrics.routing import routing_diagnostics
 from corde_rl.policies.corde import CoRDEPolicy
 from corde_rl.utils import seed_everything
@@ -64,11 +65,13 @@ def main(cfg: DictConfig) -> dict:
     plot_mapping(prior.mapping.cpu(), run_dir / "p_ce.png")
     corde_eval = OmegaConf.merge(cfg.eval, {"nfe": d.eval.nfe, "sampler": d.eval.sampler, "fresh_start": d.fresh_start})
     summary, per_seed, results = evaluate_over_seeds(policy, corde_eval, device)
+    save_rollouts(results[0], run_dir / "rollouts.npz")
     rollout = rollout_report(policy, results[0], run_dir, device)
     sweep = {int(n): evaluate_over_seeds(policy, corde_eval, device, nfe=int(n))[0] for n in d.eval.nfe_sweep}
-    teacher_summary, _, _ = evaluate_over_seeds(teacher, cfg.eval, device)
+    teacher_summary = evaluate_over_seeds(teacher, cfg.eval, device)[0] if cfg.eval_teacher else {}
     obs = torch.randn(1, teacher.n_obs_steps, teacher.obs_dim, device=device) * 0.01 + dataset["observation"][0].to(device)
-    metrics = {"method": "corde", "task": cfg.env.name, "seed": cfg.seed} | summary | {
+    method = HydraConfig.get().runtime.choices.get("distill", "corde")
+    metrics = {"method": method, "task": cfg.env.name, "seed": cfg.seed, "distill_seed": distill_seed(cfg)} | summary | {
         "h_route": routing["h_route"], "h_post": routing["h_post"], "ppl": routing["ppl"],
         "usage_min": routing["usage_min"], "params_experts": count(experts.lora_parameters()),
         "params_router": count(router.parameters()), "params_trunk": count(teacher.parameters()),
@@ -76,9 +79,13 @@ def main(cfg: DictConfig) -> dict:
         "nfe_sweep": sweep, "rollout_routing": rollout,
         "per_seed": per_seed} | {f"teacher_{k}": v for k, v in teacher_summary.items()}
     metrics["experts_over_trunk"] = metrics["params_experts"] / metrics["params_trunk"]
+    metrics["params_trainable"] = metrics["params_experts"] + metrics["params_router"]
+    metrics["params_total"] = metrics["params_trainable"] + metrics["params_trunk"] + count(prior.encoder.parameters())
     (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     print(f"{'':10s}{'success':>18s}{'task entropy':>18s}")
-    for name, m in (("teacher", teacher_summary), ("corde", summary)):
+    for name, m in (("teacher", teacher_summary), (method, summary)):
+        if not m:
+            continue
         print(f"{name:10s}{m['success_rate']:>11.3f} ± {m['success_rate_std']:.3f}"
               f"{m['task_entropy']:>11.3f} ± {m['task_entropy_std']:.3f}")
     print(f"H_route {routing['h_route']:.3f}  H_post {routing['h_post']:.3f}  PPL {routing['ppl']:.2f}  "

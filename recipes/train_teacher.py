@@ -13,6 +13,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from corde_rl.builders import evaluate_over_seeds, get_demos, get_teacher, resolve_device
 from corde_rl.metrics.plots import plot_rollouts
+from corde_rl.metrics.rollouts import save_rollouts
 from corde_rl.utils import seed_everything
 from corde_rl.utils.checkpoint import save_checkpoint
 from corde_rl.utils.logging import log_metrics, make_logger
@@ -32,6 +33,7 @@ def main(cfg: DictConfig) -> dict:
     save_checkpoint(run_dir / "teacher.pt", teacher, "diffusion_policy", OmegaConf.to_container(cfg, resolve=True))
 
     summary, per_seed, results = evaluate_over_seeds(teacher, cfg.eval, device)
+    save_rollouts(results[0], run_dir / "rollouts.npz")
     if cfg.eval.plot:
         first = results[0]
         plot_rollouts(first.paths, first.success, first.modes, run_dir / "rollouts.png",

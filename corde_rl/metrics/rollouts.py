@@ -86,3 +86,17 @@ def evaluate_avoiding(predict_chunk, n_obs_steps: int, n_action_steps: int, hori
     observations, replans = first_episode_inputs(batch)
     clipped = env.base_env.clipped_count
     return RolloutResult(success, collision, modes, lengths, paths, clipped, seconds, observations, replans)
+
+
+def save_rollouts(result: RolloutResult, path) -> None:
+    """The end-effector paths, success and modes of ``result`` as one .npz (paths concatenated)."""
+    lengths = np.array([len(p) for p in result.paths])
+    np.savez_compressed(path, points=np.concatenate(result.paths), lengths=lengths, success=result.success,
+                        modes=result.modes)
+
+
+def load_rollouts(path) -> tuple[list, np.ndarray, np.ndarray]:
+    """(paths, success, modes) as written by ``save_rollouts``."""
+    data = np.load(path)
+    paths = np.split(data["points"], np.cumsum(data["lengths"])[:-1])
+    return paths, data["success"], data["modes"]

@@ -25,7 +25,8 @@ from corde_rl.policies.diffusion import DiffusionPolicy
 def make_corde_pipeline(teacher: DiffusionPolicy, prior: ConceptPriorNet, experts: LoRAExperts,
                         router: RouterNet, lambda_max: float, evidence_temperature: float,
                         t_range=None, target_steps: int = 1, fresh_step: int | None = None,
-                        fresh_fraction: float = 0.0, relative_evidence: bool = False) -> TensorDictSequential:
+                        fresh_fraction: float = 0.0, relative_evidence: bool = False,
+                        lambda_mode: str = "confidence") -> TensorDictSequential:
     if prior.n_experts != experts.n_experts:
         raise ValueError(f"P_CE has K={prior.n_experts} experts but the ensemble has K={experts.n_experts}")
     return TensorDictSequential(
@@ -36,5 +37,5 @@ def make_corde_pipeline(teacher: DiffusionPolicy, prior: ConceptPriorNet, expert
         TeacherEps(teacher, target_steps),
         LoRAExpertEnsemble(experts),
         EvidenceScorer(evidence_temperature, relative_evidence),
-        PosteriorFuser(lambda_max),
+        PosteriorFuser(lambda_max, lambda_mode),
     )

@@ -49,16 +49,22 @@ class EvidenceScorer(TensorDictModule):
 
 
 class PosteriorNet(nn.Module):
-    """q* from the closed form with λ(o) = λ_max γ(o)."""
+    """q* from the closed form with λ(o) = λ_max γ(o) (``lambda_mode="confidence"``, the paper's) or
+    λ = λ_max everywhere (``"fixed"``, the ablation)."""
 
-    def __init__(self, lambda_max: float = 4.0):
+    LAMBDA_MODES = ("confidence", "fixed")
+
+    def __init__(self, lambda_max: float = 4.0, lambda_mode: str = "confidence"):
         super().__init__()
         if lambda_max < 0:
             raise ValueError(f"lambda_max must be >= 0, got {lambda_max}")
-        self.lambda_max = lambda_max
+        if lambda_mode not in self.LAMBDA_MODES:
+            raise ValueError(f"lambda_mode must be one of {self.LAMBDA_MODES}, got '{lambda_mode}'")
+        self.lambda_max, self.lambda_mode = lambda_max, lambda_mode
 
     def forward(self, log_evidence, struct_prior, concept_confidence):
-        lam = self.lambda_max * concept_confidence
+        scale = concept_confidence if self.lambda_mode == "confidence" else torch.ones_like(concept_confidence)
+        lam = self.lambda_max * scale
         log_prior = torch.log(struct_prior.clamp_min(0))
         return fuse_posterior(log_evidence, log_prior, lam).exp(), lam
 
@@ -66,6 +72,7 @@ class PosteriorNet(nn.Module):
 class PosteriorFuser(TensorDictModule):
     """log_evidence, struct_prior, concept_confidence -> responsibility [B, K], guidance_lambda [B]."""
 
-    def __init__(self, lambda_max: float = 4.0, in_keys=("log_evidence", "struct_prior", "concept_confidence"),
+    def __init__(self, lambda_max: float = 4.0, lambda_mode: str = "confidence",
+                 in_keys=("log_evidence", "struct_prior", "concept_confidence"),
                  out_keys=("responsibility", "guidance_lambda")):
-        super().__init__(PosteriorNet(lambda_max), in_keys=list(in_keys), out_keys=list(out_keys))
+        super().__init__(PosteriorNet(lambda_max, lambda_mode), in_keys=list(in_keys), out_keys=list(out_keys))

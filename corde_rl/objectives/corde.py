@@ -10,6 +10,10 @@ max(1, 1 / SNR_t) = max(1, (1 - ab_t) / ab_t), i.e. its clean-sample error trunc
 (the weighting of Salimans & Ho's progressive distillation): at high noise, where a one-step
 student's output x0 = (x_t - sqrt(1 - ab) eps) / sqrt(ab) amplifies epsilon errors, the loss
 counts them as x0 errors instead of letting the low-noise samples dominate.
+
+``router_target="score"`` is the ablation "router without responsibility supervision": the router
+learns end to end through the score loss of its own mixture, ||eps_T - sum_z q_psi(z) eps_z||^2
+(experts detached there, so the expert term is unchanged), instead of by KL to q*.
 """
 from dataclasses import dataclass
 
@@ -40,8 +44,10 @@ class CoRDELoss(LossModule):
     out_keys = ["loss_expert", "loss_router"]
 
     WEIGHTINGS = ("uniform", "truncated_snr")
+    ROUTER_TARGETS = ("responsibility", "score")
 
-    def __init__(self, data_weight: float = 0.0, weighting: str = "uniform", schedule=None):
+    def __init__(self, data_weight: float = 0.0, weighting: str = "uniform", schedule=None,
+                 router_target: str = "responsibility"):
         super().__init__()
         if data_weight < 0:
             raise ValueError(f"data_weight must be >= 0, got {data_weight}")
@@ -49,7 +55,10 @@ class CoRDELoss(LossModule):
             raise ValueError(f"weighting must be one of {self.WEIGHTINGS}, got '{weighting}'")
         if weighting != "uniform" and schedule is None:
             raise ValueError(f"weighting='{weighting}' needs the noise schedule")
+        if router_target not in self.ROUTER_TARGETS:
+            raise ValueError(f"router_target must be one of {self.ROUTER_TARGETS}, got '{router_target}'")
         self.data_weight, self.weighting, self.schedule = data_weight, weighting, schedule
+        self.router_target = router_target
 
     def _forward_value_estimator_keys(self, **kwargs) -> None:
         pass
@@ -83,5 +92,10 @@ class CoRDELoss(LossModule):
             data = (expert_eps - noise.unsqueeze(1)).pow(2).flatten(2).mean(-1)
             loss_expert = loss_expert + self.data_weight * (weight * (q * data).sum(-1)).mean()
         log_router = torch.log_softmax(tensordict.get(self.tensor_keys.router_logits), -1)
-        loss_router = (torch.special.xlogy(q, q) - q * log_router).sum(-1).mean()
+        if self.router_target == "responsibility":
+            loss_router = (torch.special.xlogy(q, q) - q * log_router).sum(-1).mean()
+        else:
+            shape = log_router.shape + (1,) * (expert_eps.dim() - 2)
+            mixture = (log_router.exp().reshape(shape) * expert_eps.detach()).sum(1)
+            loss_router = (weight * (mixture - teacher_eps).pow(2).flatten(1).mean(-1)).mean()
         return TensorDict({"loss_expert": loss_expert, "loss_router": loss_router}, batch_size=[])

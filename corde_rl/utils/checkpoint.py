@@ -8,9 +8,11 @@ from corde_rl.concepts.himacon import HiMaConEncoder
 from corde_rl.concepts.reference import OracleConcepts, UniformConcepts
 from corde_rl.policies.corde import build_corde_policy
 from corde_rl.policies.diffusion import DiffusionPolicy
+from corde_rl.policies.vdd import VDDPolicy
 
 KINDS = {"diffusion_policy": DiffusionPolicy, "autocgp": AutoCGPEncoder, "himacon": HiMaConEncoder,
-         "oracle": OracleConcepts, "none": UniformConcepts, "corde": build_corde_policy}
+         "oracle": OracleConcepts, "none": UniformConcepts, "corde": build_corde_policy,
+         "vdd": VDDPolicy}
 
 
 def kind_of(module) -> str:

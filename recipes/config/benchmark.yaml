@@ -1,5 +1,6 @@
-# Benchmarks. part=latency: one action chunk per NFE and batch size; part=experts: batched vs
-# looped LoRA experts and merged top-1 vs the teacher's forward. Each part in one process.
+# Benchmarks. part=table: every method x seed (resumable cells), then docs/results.md;
+# part=latency: one action chunk per NFE and batch size; part=experts: batched vs looped LoRA
+# experts and merged top-1 vs the teacher's forward. Each timing part in one process.
 defaults:
   - _self_
   - env: avoiding
@@ -9,10 +10,12 @@ defaults:
   - eval: default
   - budget: default
 
-part: latency
+part: table
 checkpoint: null      # a teacher checkpoint; null times an untrained teacher of the configured size
 corde_checkpoint: null  # part=latency: also time (and evaluate) this CoRDE policy (corde.pt), same process
 device: auto
+cache_dir: cache
+progress: true
 latency:
   nfes: [1, 8, 32, 64]
   corde_nfes: [1, 2, 4, 8]
@@ -31,3 +34,21 @@ hydra:
     dir: outputs/${hydra:job.config_name}/${now:%Y-%m-%d_%H-%M-%S}
   job:
     chdir: false
+
+table:                # part=table: each method at each seed, one cell each, cached under cache_dir/benchmark
+  seeds: [0, 1, 2]    # distillation / evaluation seeds (one teacher and one concept encoder, seed 0)
+  jobs: 2             # cells side by side (each then on one thread)
+  max_cells: null     # run at most this many missing cells this time (null: all)
+  only: null          # a list of method names to run now (the report still shows every finished cell)
+  common: []          # overrides for every cell (e.g. [budget=smoke])
+  report: docs/results.md
+  figures: docs       # where the report's pictures go
+  methods:            # name -> the recipe and overrides that make it; identical data, trunk, K, budgets
+    diffusion_policy: {recipe: train_teacher, overrides: []}
+    corde: {recipe: distill_corde, overrides: [distill=corde]}
+    vdd: {recipe: distill_vdd, overrides: []}
+    evidence_only: {recipe: distill_corde, overrides: [distill=evidence_only]}
+    identity_pce: {recipe: distill_corde, overrides: [distill=identity_pce]}
+    fixed_lambda: {recipe: distill_corde, overrides: [distill=fixed_lambda]}
+    router_e2e: {recipe: distill_corde, overrides: [distill=router_e2e]}
+    beta0: {recipe: distill_corde, overrides: [distill=beta0]}

@@ -18,6 +18,7 @@ cache_dir: cache
 progress: true
 retrain: false        # retrain the teacher even when cached
 retrain_corde: false  # redistil CoRDE even when cached
+eval_teacher: true    # also evaluate the teacher on the same seeds (teacher_* in metrics.json)
 
 hydra:
   run:

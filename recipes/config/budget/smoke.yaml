@@ -16,3 +16,6 @@ concepts:
 distill:
   steps: 10
   batch_size: 16
+vdd:
+  steps: 10
+  batch_size: 16

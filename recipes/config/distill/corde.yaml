@@ -1,3 +1,4 @@
+seed: null            # the distillation's seed (null: the run's seed; the teacher and encoder keep that)
 n_experts: 8          # K
 rank: 3               # LoRA rank r (3: all 8 experts together are 24.4% of the trunk; 2: 16%)
 alpha: 8.0            # LoRA scale alpha / r
@@ -5,6 +6,7 @@ lora_mlp: false       # LoRA on the MLP layers too
 init_b_std: 0.0       # B = 0: every expert starts as the teacher
 router_hidden: 128
 lambda_max: 4.0
+lambda_mode: confidence  # lambda(o) = lambda_max * gamma(o); fixed: lambda_max everywhere (ablation)
 evidence_temperature: 0.1
 relative_evidence: true   # errors divided by their mean over the K experts (per sample)
 steps: 2000
@@ -13,6 +15,7 @@ lr_experts: 3.0e-3
 lr_router: 1.0e-3
 cosine_lr: true       # both learning rates decay to 0 along a cosine
 data_weight: 0.0
+router_target: responsibility  # router by KL to q*; score: end to end through its mixture's score loss (ablation)
 loss_weighting: truncated_snr  # per-sample max(1, 1/SNR_t) on the epsilon error; uniform: plain mean
 # low-NFE objective: experts match the epsilon that jumps to the end of the teacher's
 # target_steps-step DDIM chain (target_steps: 1 = plain score matching on the teacher's epsilon)

@@ -1,0 +1,1 @@
+"""The method x seed benchmark: resumable cells and the report they feed."""

@@ -1,0 +1,93 @@
+"""Benchmark cells: one method at one seed, run as its recipe in a subprocess, cached on disk.
+
+A cell's directory is keyed by a hash of everything that shapes it (recipe, overrides, seed);
+it is finished when its ``metrics.json`` exists (the recipes write it last), so an interrupted
+cell is simply run again and a rerun of the benchmark fills only what is missing.
+"""
+import json
+import os
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from tqdm.auto import tqdm
+
+from corde_rl.utils.cache import config_hash
+
+# how each recipe is told its seed: the teacher and the concept encoder stay those of `seed`
+SEED_OVERRIDES = {
+    "train_teacher": lambda s: [f"eval.seeds=[{s}]"],
+    "distill_corde": lambda s: [f"distill.seed={s}", f"eval.seeds=[{s}]", "eval_teacher=false"],
+    "distill_vdd": lambda s: [f"vdd.seed={s}", f"eval.seeds=[{s}]"],
+}
+
+
+@dataclass(frozen=True)
+class Cell:
+    method: str
+    recipe: str
+    seed: int
+    overrides: tuple[str, ...] = field(default=())
+
+    def command(self, root: Path, run_dir: Path, cache_dir: Path) -> list[str]:
+        return [sys.executable, str(root / "recipes" / f"{self.recipe}.py"), *self.overrides,
+                *SEED_OVERRIDES[self.recipe](self.seed), f"cache_dir={cache_dir}", f"hydra.run.dir={run_dir}",
+                "progress=false"]
+
+    def directory(self, cells_dir: Path) -> Path:
+        return Path(cells_dir) / self.method / f"seed{self.seed}_{config_hash(self.recipe, self.overrides, self.seed)}"
+
+
+def make_cells(methods: dict, seeds, common: list[str]) -> list[Cell]:
+    """Every method (name -> {recipe, overrides}) at every seed, seeds outermost (a partial run
+    then covers every method at the first seeds)."""
+    cells = []
+    for seed in seeds:
+        for name, spec in methods.items():
+            if spec["recipe"] not in SEED_OVERRIDES:
+                raise ValueError(f"method '{name}': recipe must be one of {sorted(SEED_OVERRIDES)}, got '{spec['recipe']}'")
+            cells.append(Cell(name, spec["recipe"], int(seed), tuple(common) + tuple(spec.get("overrides") or ())))
+    return cells
+
+
+def read_cell(cell: Cell, cells_dir: Path) -> dict | None:
+    path = cell.directory(cells_dir) / "metrics.json"
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def run_cell(cell: Cell, cells_dir: Path, root: Path, cache_dir: Path, threads: int | None = None) -> dict:
+    """Runs one cell (its stdout / stderr kept in its directory); raises with the log's tail if it fails."""
+    run_dir = cell.directory(cells_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ) | ({"OMP_NUM_THREADS": str(threads)} if threads else {})
+    command = cell.command(root, run_dir, Path(cache_dir).resolve())
+    with open(run_dir / "log.txt", "w") as log:
+        log.write(" ".join(command) + "\n")
+        log.flush()
+        proc = subprocess.run(command, cwd=root, stdout=log, stderr=subprocess.STDOUT, env=env)
+    if proc.returncode != 0:
+        tail = (run_dir / "log.txt").read_text()[-2000:]
+        raise RuntimeError(f"benchmark cell {cell.method} seed {cell.seed} failed (log: {run_dir / 'log.txt'}):\n{tail}")
+    return read_cell(cell, cells_dir)
+
+
+def run_missing(cells: list[Cell], cells_dir: Path, root: Path, cache_dir: Path, jobs: int = 1,
+                progress: bool = True, max_cells: int | None = None) -> dict:
+    """Runs the cells without a finished result (at most ``max_cells``), ``jobs`` at a time (each then on
+    one thread). Returns {cell: metrics} for every finished cell; a failing cell is reported, not fatal."""
+    missing = [c for c in cells if read_cell(c, cells_dir) is None][:max_cells]
+    threads = 1 if jobs > 1 else None
+    failures = []
+    with ThreadPoolExecutor(max(jobs, 1)) as pool, tqdm(total=len(missing), desc="cells", disable=not progress) as bar:
+        futures = {pool.submit(run_cell, c, cells_dir, root, cache_dir, threads): c for c in missing}
+        for future in as_completed(futures):
+            try:
+                future.result()
+            except RuntimeError as error:
+                failures.append(str(error))
+            bar.update()
+    for message in failures:
+        print(message, file=sys.stderr)
+    return {c: m for c in cells if (m := read_cell(c, cells_dir)) is not None}

@@ -1,0 +1,60 @@
+"""VDD inference: one network call per chunk; the gate picks a component, its mean is the plan."""
+import torch
+from tensordict.nn import TensorDictModule
+from torch import nn
+
+from corde_rl.data.normalizer import Normalizer
+from corde_rl.nets.vdd import VDDNet
+
+
+class VDDPolicy(nn.Module):
+    """Raw observation history -> raw action chunk, with the teacher's normalisers.
+
+    ``gate="sample"`` draws the component from q(z|s) (keeps the modes), ``"argmax"`` takes the likeliest.
+    The diffusion-sampling arguments of ``sample_chunk`` are accepted and ignored (no denoising here).
+    """
+
+    GATES = ("sample", "argmax")
+
+    def __init__(self, net: dict, n_action_steps: int, gate: str = "sample", clip_sample: float = 1.0):
+        super().__init__()
+        if gate not in self.GATES:
+            raise ValueError(f"gate must be one of {self.GATES}, got '{gate}'")
+        self.net = VDDNet(**net)
+        self.hparams = dict(net=dict(net), n_action_steps=n_action_steps, gate=gate, clip_sample=clip_sample)
+        self.obs_dim, self.action_dim = net["obs_dim"], net["action_dim"]
+        self.horizon, self.n_obs_steps, self.n_action_steps = net["horizon"], net["n_obs_steps"], n_action_steps
+        if not 1 <= n_action_steps <= self.horizon:
+            raise ValueError(f"n_action_steps must be in [1, horizon={self.horizon}], got {n_action_steps}")
+        self.gate, self.clip_sample = gate, clip_sample
+        self.obs_normalizer = Normalizer(self.obs_dim)
+        self.action_normalizer = Normalizer(self.action_dim)
+
+    @classmethod
+    def from_teacher(cls, teacher, gate: str = "sample", **net) -> "VDDPolicy":
+        policy = cls(dict(obs_dim=teacher.obs_dim, n_obs_steps=teacher.n_obs_steps, horizon=teacher.horizon,
+                          action_dim=teacher.action_dim, **net), teacher.n_action_steps, gate, teacher.clip_sample)
+        policy.obs_normalizer.load_state_dict(teacher.obs_normalizer.state_dict())
+        policy.action_normalizer.load_state_dict(teacher.action_normalizer.state_dict())
+        return policy
+
+    @torch.no_grad()
+    def sample_chunk(self, observation: torch.Tensor, nfe=None, sampler=None, generator: torch.Generator | None = None,
+                     warm_chunk=None, warm_start=None, fresh_start=None) -> torch.Tensor:
+        if observation.dim() != 3 or tuple(observation.shape[1:]) != (self.n_obs_steps, self.obs_dim):
+            raise ValueError(f"observation has shape {list(observation.shape)}, "
+                             f"expected [B, {self.n_obs_steps}, {self.obs_dim}]")
+        mean, _, log_gate = self.net(self.obs_normalizer.normalize(observation))
+        if self.gate == "sample":
+            index = torch.multinomial(log_gate.exp(), 1, generator=generator)
+        else:
+            index = log_gate.argmax(-1, keepdim=True)
+        chunk = mean.gather(1, index[..., None, None].expand(-1, 1, *mean.shape[2:])).squeeze(1)
+        return self.action_normalizer.unnormalize(chunk.clamp(-self.clip_sample, self.clip_sample))
+
+
+class VDDHead(TensorDictModule):
+    """obs_norm -> vdd_mean [B, K, H, A], vdd_std [B, K, H, A], vdd_log_gate [B, K]."""
+
+    def __init__(self, net: VDDNet, in_keys=("obs_norm",), out_keys=("vdd_mean", "vdd_std", "vdd_log_gate")):
+        super().__init__(net, in_keys=list(in_keys), out_keys=list(out_keys))

@@ -1,0 +1,29 @@
+# VDD baseline: demos -> teacher (cached by config, shared with CoRDE) -> VDD distillation -> evaluation.
+defaults:
+  - env: avoiding
+  - data: avoiding
+  - model: transformer
+  - diffusion: ddpm
+  - optim: teacher
+  - vdd: default
+  - eval: default
+  - logger: csv
+  - budget: default
+  - _self_
+
+seed: 0
+device: auto
+cache_dir: cache
+progress: true
+retrain: false        # retrain the teacher even when cached
+retrain_vdd: false    # redistil VDD even when cached
+
+eval:
+  nfe: 1              # one network call per plan
+  warm_start: null    # no denoising chain to warm-start
+
+hydra:
+  run:
+    dir: outputs/${hydra:job.config_name}/${now:%Y-%m-%d_%H-%M-%S}
+  job:
+    chdir: false

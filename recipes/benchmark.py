@@ -1,10 +1,14 @@
 """Benchmarks, each part timed in one process (medians over repeats).
 
-`python recipes/benchmark.py part=latency checkpoint=RUN_DIR/teacher.pt`: one action chunk
-(noise to clean chunk) at each NFE and batch size, with success and entropy at each NFE.
+`python recipes/benchmark.py` (part=table): every method x seed on Avoiding as resumable cells
+(each finished cell cached; a rerun fills only what is missing), then docs/results.md.
+`python recipes/benchmark.py part=latency`: one action chunk (noise to clean chunk) at each NFE and
+batch size for the teacher, CoRDE and VDD in this one process, with success and entropy at each
+NFE (checkpoints: given, or those of the seed-0 cells).
 `python recipes/benchmark.py part=experts checkpoint=...`: the K-expert LoRA ensemble in one
 batched pass against a loop over the experts, and merged top-1 against one teacher forward.
 """
+import datetime
 import json
 import statistics
 from pathlib import Path
@@ -15,12 +19,56 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from corde_envs.avoiding import AvoidingTask
+from corde_rl.benchmark.cells import make_cells, read_cell, run_missing
+from corde_rl.benchmark.report import write_report
 from corde_rl.builders import evaluate_over_seeds, make_teacher, resolve_device
 from corde_rl.nets.lora_experts import LoRAExperts
 from corde_rl.utils.checkpoint import load_checkpoint
 from corde_rl.utils.timing import median_ms
 
-PARTS = ("latency", "experts")
+PARTS = ("table", "latency", "experts")
+ROOT = Path(__file__).resolve().parents[1]
+LATENCY_RECORD = "benchmark/latency.json"  # under cache_dir: the latest latency run, read by the report
+CHECKPOINTS = {"checkpoint": ("diffusion_policy", "teacher.pt"), "corde_checkpoint": ("corde", "corde.pt"),
+               "vdd_checkpoint": ("vdd", "vdd.pt")}
+
+
+def table_cells(cfg: DictConfig) -> list:
+    t = cfg.table
+    methods = OmegaConf.to_container(t.methods, resolve=True)
+    return make_cells(methods, list(t.seeds), list(t.common))
+
+
+def cells_dir(cfg: DictConfig) -> Path:
+    return Path(cfg.cache_dir) / "benchmark" / "cells"
+
+
+def fill_checkpoints(cfg: DictConfig) -> None:
+    """Checkpoints not given on the command line come from the first seed's finished cells."""
+    first = {c.method: c for c in table_cells(cfg) if c.seed == cfg.table.seeds[0]}
+    for key, (method, name) in CHECKPOINTS.items():
+        cell = first.get(method)
+        if not cfg.get(key) and cell is not None and read_cell(cell, cells_dir(cfg)) is not None:
+            cfg[key] = str(cell.directory(cells_dir(cfg)) / name)
+
+
+def table_part(cfg: DictConfig, device) -> dict:
+    t = cfg.table
+    cells = table_cells(cfg)
+    unknown = set(t.only or []) - {c.method for c in cells}
+    if unknown:
+        raise ValueError(f"table.only names unknown methods {sorted(unknown)}; known: {sorted(t.methods)}")
+    todo = [c for c in cells if not t.only or c.method in t.only]
+    run_missing(todo, cells_dir(cfg), ROOT, Path(cfg.cache_dir), int(t.jobs), bool(cfg.progress), t.max_cells)
+    results = {c: m for c in cells if (m := read_cell(c, cells_dir(cfg))) is not None}
+    record = Path(cfg.cache_dir) / LATENCY_RECORD
+    latency = json.loads(record.read_text()) if record.exists() else None
+    first = {c.method: c.directory(cells_dir(cfg)) for c in cells if c.seed == t.seeds[0] and c in results}
+    report = write_report(results, list(t.seeds), latency, Path(t.report), Path(t.figures),
+                          "python recipes/benchmark.py", first)
+    print(f"{len(results)}/{len(cells)} cells finished; report: {report}")
+    print(report.read_text().split("## Inference latency")[0])
+    return {"part": "table", "finished": len(results), "cells": len(cells), "report": str(report)}
 
 
 def load_teacher(cfg: DictConfig, device):
@@ -41,19 +89,24 @@ def time_policy(name: str, policy, cfg: DictConfig, device, nfes, eval_cfg, samp
             ms = median_ms(lambda: policy.sample_chunk(obs, nfe=int(nfe), **sample_kwargs),
                            cfg.latency.repeats, cfg.latency.warmup, device)
             metrics[f"latency_ms_{name}_nfe{nfe}_b{batch}"] = row[f"b{batch}"] = ms
+        metrics[f"latency_ms_{name}_nfe{nfe}"] = row[f"b{cfg.latency.batch_sizes[0]}"]
         if cfg.latency.quality and eval_cfg is not None:
             summary, _, _ = evaluate_over_seeds(policy, eval_cfg, device, nfe=int(nfe))
             for key in ("success_rate", "success_rate_std", "task_entropy", "task_entropy_std"):
                 metrics[f"{name}_nfe{nfe}_{key}"] = row[key] = summary[key]
         rows.append(row)
-    metrics[f"latency_ms_{name}_nfe1"] = metrics.get(f"latency_ms_{name}_nfe1_b{cfg.latency.batch_sizes[0]}")
     return metrics, rows
 
 
 def latency_part(cfg: DictConfig, device) -> dict:
+    fill_checkpoints(cfg)
     policy = load_teacher(cfg, device)
     metrics = {"part": "latency", "device": str(device), "threads": torch.get_num_threads(),
-               "checkpoint": cfg.checkpoint, "corde_checkpoint": cfg.corde_checkpoint}
+               "date": datetime.date.today().isoformat(), "repeats": int(cfg.latency.repeats),
+               "batch_sizes": list(cfg.latency.batch_sizes),
+               "quality_episodes": f"{len(cfg.eval.seeds)} x {cfg.eval.n_episodes}",
+               "checkpoint": cfg.checkpoint, "corde_checkpoint": cfg.corde_checkpoint,
+               "vdd_checkpoint": cfg.vdd_checkpoint}
     timed, rows = time_policy("teacher", policy, cfg, device, cfg.latency.nfes, cfg.eval if cfg.checkpoint else None,
                               {"sampler": cfg.eval.sampler})
     metrics |= timed
@@ -69,6 +122,15 @@ def latency_part(cfg: DictConfig, device) -> dict:
         for b in cfg.latency.batch_sizes:
             metrics[f"teacher_nfe64_over_corde_nfe1_b{b}"] = (metrics.get(f"latency_ms_teacher_nfe64_b{b}", float("nan"))
                                                               / metrics[f"latency_ms_corde_nfe1_b{b}"])
+    if cfg.vdd_checkpoint:
+        vdd, _ = load_checkpoint(cfg.vdd_checkpoint, map_location=device)
+        vdd_eval = OmegaConf.merge(cfg.eval, {"warm_start": None, "nfe": 1})
+        timed, tables["vdd"] = time_policy("vdd", vdd.eval(), cfg, device, [1], vdd_eval, {})
+        metrics |= timed | {"latency_ms_vdd": timed["latency_ms_vdd_nfe1"]}
+    metrics["tables"] = tables
+    record = Path(cfg.cache_dir) / LATENCY_RECORD
+    record.parent.mkdir(parents=True, exist_ok=True)
+    record.write_text(json.dumps(metrics, indent=2))
     for name, table in tables.items():
         print(f"{name} latency per action chunk (ms, median of {cfg.latency.repeats}; {device}, "
               f"{metrics['threads']} threads):")
@@ -122,7 +184,7 @@ def main(cfg: DictConfig) -> dict:
     if cfg.part not in PARTS:
         raise ValueError(f"part must be one of {PARTS}, got '{cfg.part}'")
     run_dir = Path(HydraConfig.get().runtime.output_dir)
-    part = {"latency": latency_part, "experts": experts_part}[cfg.part]
+    part = {"table": table_part, "latency": latency_part, "experts": experts_part}[cfg.part]
     metrics = part(cfg, resolve_device(cfg.device))
     (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     print(f"run directory: {run_dir}")

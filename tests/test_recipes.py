@@ -143,3 +143,32 @@ def test_bad_override_fails_with_a_clear_message(tmp_path):
     cmd = [sys.executable, str(ROOT / "recipes" / "benchmark.py"), "part=everything", f"hydra.run.dir={tmp_path}"]
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert proc.returncode != 0 and "part must be one of" in proc.stderr
+
+
+def test_benchmark_table_runs_missing_cells_once_and_writes_the_report(teacher_run):
+    base, _, _ = teacher_run
+    report = base / "bench" / "results.md"
+    args = ["part=table", "table.common=['budget=smoke']", "table.seeds=[0]", "table.jobs=1",
+            "table.only=[diffusion_policy,beta0]", f"table.report={report}", f"table.figures={base / 'bench'}"]
+    metrics, _ = run_cached("benchmark", base, "bench_run", *args)
+    assert metrics["finished"] == 2 and metrics["cells"] == 8
+    text = report.read_text()
+    assert "| Diffusion Policy (teacher) |" in text and "1/1" in text and "0/1" in text
+    assert "| beta = 0 at inference | " in text and (base / "bench" / "benchmark_rollouts.png").stat().st_size > 1000
+    logs = sorted((base / "cache" / "benchmark" / "cells").rglob("log.txt"))
+    assert len(logs) == 2
+    stamps = [p.stat().st_mtime_ns for p in logs]
+    again, _ = run_cached("benchmark", base, "bench_rerun", *args)  # every cell cached: nothing runs again
+    assert again["finished"] == 2 and [p.stat().st_mtime_ns for p in logs] == stamps
+
+
+def test_distill_vdd_smoke_writes_metrics_and_a_reusable_checkpoint(teacher_run):
+    base, _, _ = teacher_run
+    metrics, proc = run_cached("distill_vdd", base, "vdd_run")
+    for key in ("success_rate", "task_entropy", "h_route", "h_post", "ppl", "params_trainable", "latency_ms"):
+        assert key in metrics, key
+    assert (base / "vdd_run" / "vdd.pt").exists() and (base / "vdd_run" / "rollouts.npz").exists()
+    again, _ = run_cached("distill_vdd", base, "vdd_rerun")
+    first, second = (base / "vdd_run" / "vdd.pt").read_bytes(), (base / "vdd_rerun" / "vdd.pt").read_bytes()
+    assert first == second  # the cached model, not a new one
+    assert "VDD: success" in proc.stdout

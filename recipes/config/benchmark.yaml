@@ -11,8 +11,9 @@ defaults:
   - budget: default
 
 part: table
-checkpoint: null      # a teacher checkpoint; null times an untrained teacher of the configured size
-corde_checkpoint: null  # part=latency: also time (and evaluate) this CoRDE policy (corde.pt), same process
+checkpoint: null      # a teacher checkpoint; null: the seed-0 diffusion_policy cell's, else an untrained teacher
+corde_checkpoint: null  # part=latency: also time (and evaluate) this CoRDE policy (null: the seed-0 corde cell's)
+vdd_checkpoint: null    # part=latency: also time (and evaluate) this VDD policy (null: the seed-0 vdd cell's)
 device: auto
 cache_dir: cache
 progress: true

@@ -1,0 +1,180 @@
+"""docs/results.md from the benchmark's finished cells and its latency run: tables and pictures."""
+import datetime
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from corde_rl.metrics.plots import draw_field  # noqa: E402
+from corde_rl.metrics.rollouts import load_rollouts  # noqa: E402
+
+LABELS = {"diffusion_policy": "Diffusion Policy (teacher)", "vdd": "VDD", "evidence_only": "Distill-MoE (evidence only)",
+          "corde": "CoRDE", "identity_pce": "identity P_CE", "fixed_lambda": "fixed lambda",
+          "router_e2e": "router without responsibility supervision", "beta0": "beta = 0 at inference"}
+# the paper's figures (its hardware, human D3IL data; ../shared/REFERENCE.md section 1), never ours
+PAPER_AVOIDING = {"diffusion_policy": (0.62, 0.72), "vdd": (0.93, 0.78), "corde": (0.97, 0.87)}
+PAPER_PPL = {"corde": 3.6, "identity_pce": 2.3, "fixed_lambda": 1.4, "evidence_only": 2.9, "router_e2e": 1.1}
+MAIN = ("diffusion_policy", "vdd", "evidence_only", "corde")
+ABLATIONS = ("corde", "identity_pce", "fixed_lambda", "evidence_only", "router_e2e", "beta0")
+
+
+def by_method(results: dict) -> dict:
+    """{cell: metrics} -> {method: [metrics of each finished seed, by seed]}."""
+    out = {}
+    for cell, metrics in sorted(results.items(), key=lambda item: (item[0].method, item[0].seed)):
+        out.setdefault(cell.method, []).append(metrics | {"_cell_seed": cell.seed, "_dir": None})
+    return out
+
+
+def mean_std(rows: list[dict], key: str) -> tuple[float, float] | None:
+    values = [r[key] for r in rows if r.get(key) is not None]
+    return (float(np.mean(values)), float(np.std(values))) if values else None
+
+
+def fmt(stat, digits: int = 3) -> str:
+    return "—" if stat is None else f"{stat[0]:.{digits}f} ± {stat[1]:.{digits}f}"
+
+
+def label(method: str) -> str:
+    return LABELS.get(method, method)
+
+
+def plot_bars(grouped: dict, methods, path: Path) -> Path:
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+    names = [m for m in methods if m in grouped]
+    for ax, key, title in zip(axes, ("success_rate", "task_entropy"), ("success rate", "task entropy")):
+        stats = [mean_std(grouped[m], key) for m in names]
+        ax.bar(range(len(names)), [s[0] for s in stats], yerr=[s[1] for s in stats], capsize=4,
+               color=plt.get_cmap("tab10")(np.arange(len(names)) % 10))
+        ax.set_xticks(range(len(names)), [label(m) for m in names], rotation=30, ha="right", fontsize=8)
+        ax.set_ylim(0, 1)
+        ax.set_title(f"{title} (mean ± std over seeds)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_rollout_grid(rollout_files: dict, path: Path, max_paths: int = 200) -> Path | None:
+    """One panel per method: its first seed's rollouts, successes coloured by mode, failures red."""
+    if not rollout_files:
+        return None
+    n = len(rollout_files)
+    fig, axes = plt.subplots(1, n, figsize=(3.2 * n, 4.2), squeeze=False)
+    cmap = plt.get_cmap("tab20", 24)
+    for ax, (method, file) in zip(axes[0], rollout_files.items()):
+        paths, success, modes = load_rollouts(file)
+        draw_field(ax)
+        for p, ok, m in list(zip(paths, success, modes))[:max_paths]:
+            ax.plot(p[:, 0], p[:, 1], color=cmap(int(m) % 24) if ok else "red", lw=0.6, alpha=0.6 if ok else 0.8)
+        ax.set_title(f"{label(method)}\nsuccess {np.mean(success):.2f}", fontsize=8)
+        ax.set_xlabel("")
+        ax.set_ylabel("")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def comparisons(grouped: dict) -> list[str]:
+    """CoRDE against each baseline, in words, from the means (a loss is said as plainly as a win)."""
+    mine = {k: mean_std(grouped.get("corde", []), k) for k in ("success_rate", "task_entropy")}
+    if mine["success_rate"] is None:
+        return []
+    lines = []
+    for m in MAIN[:-1]:
+        theirs = {k: mean_std(grouped.get(m, []), k) for k in mine}
+        if theirs["success_rate"] is None:
+            continue
+        parts = []
+        for key, word in (("success_rate", "success"), ("task_entropy", "entropy")):
+            delta = mine[key][0] - theirs[key][0]
+            parts.append(f"{word} {'+' if delta >= 0 else '−'}{abs(delta):.3f} "
+                         f"({'beats' if delta > 0 else 'loses to' if delta < 0 else 'ties'} it)")
+        lines.append(f"- CoRDE vs {label(m)}: " + ", ".join(parts))
+    return lines + [""]
+
+
+def latency_section(latency: dict | None) -> list[str]:
+    if not latency:
+        return ["No latency run recorded yet: `python recipes/benchmark.py part=latency` (it takes the seed-0 "
+                "checkpoints of the cells) writes it.", ""]
+    batches = latency.get("batch_sizes", [1, 64])
+    lines = [f"`python recipes/benchmark.py part=latency` ({latency.get('date', '?')}; {latency['device']}, "
+             f"{latency['threads']} threads; one chunk from noise, median of {latency.get('repeats', '?')} calls; "
+             f"success / entropy over {latency.get('quality_episodes', '?')} rollouts at that NFE):", "",
+             "| policy | NFE | " + " | ".join(f"ms, batch {b}" for b in batches) + " | success | task entropy |",
+             "|---|---|" + "---|" * len(batches) + "---|---|"]
+    for name in ("teacher", "corde", "vdd"):
+        for row in latency.get("tables", {}).get(name, []):
+            cells = " | ".join(f"{row.get(f'b{b}', float('nan')):.2f}" for b in batches)
+            quality = (f"{row['success_rate']:.3f} ± {row['success_rate_std']:.3f} | "
+                       f"{row['task_entropy']:.3f} ± {row['task_entropy_std']:.3f}") if "success_rate" in row else "— | —"
+            lines.append(f"| {name} | {row['nfe']} | {cells} | {quality} |")
+    lines.append("")
+    for b in batches:
+        ratio = latency.get(f"teacher_nfe64_over_corde_nfe1_b{b}")
+        if ratio is not None:
+            lines.append(f"- teacher (NFE 64) / CoRDE (NFE 1) at batch {b}: **{ratio:.1f}x** (paper, Pushing: 21x)")
+    return lines + [""]
+
+
+def write_report(results: dict, seeds, latency: dict | None, report: Path, figures: Path, command: str,
+                 cell_dirs: dict | None = None) -> Path:
+    """Writes the Markdown report (and its pictures) from whatever cells have finished."""
+    grouped = by_method(results)
+    figures.mkdir(parents=True, exist_ok=True)
+    n_seeds = len(list(seeds))
+    episodes = sorted({int(m["n_episodes"]) for m in results.values() if "n_episodes" in m})
+    lines = ["# Results", "",
+             f"Written by `{command}` on {datetime.date.today().isoformat()} from the benchmark's finished cells "
+             f"(one method at one seed each: distillation seed and evaluation seed, {'/'.join(map(str, episodes)) or '?'} "
+             "rollouts; one teacher and "
+             "one concept encoder, seed 0, for every method; identical data, trunk, K = 8, LoRA settings and "
+             "step budgets). Rerun the command to fill missing cells; finished ones are cached under "
+             "`cache/benchmark/cells` and reused. The paper's figures (its hardware and human D3IL data, "
+             "../shared/REFERENCE.md section 1) stand in their own columns: they are not ours.", "",
+             "## Avoiding: success and task entropy", "",
+             "| method | success | task entropy | seeds | paper success | paper entropy |", "|---|---|---|---|---|---|"]
+    for m in MAIN:
+        rows = grouped.get(m, [])
+        paper = PAPER_AVOIDING.get(m)
+        lines.append(f"| {label(m)} | {fmt(mean_std(rows, 'success_rate'))} | {fmt(mean_std(rows, 'task_entropy'))} | "
+                     f"{len(rows)}/{n_seeds} | {paper[0] if paper else '—'} | {paper[1] if paper else '—'} |")
+    lines += [""] + comparisons(grouped)
+    bars = plot_bars(grouped, MAIN + ABLATIONS[1:], figures / "benchmark_bars.png")
+    lines += ["", f"![success and entropy per method]({bars.name})", "", "## Inference latency", ""]
+    lines += latency_section(latency)
+    lines += ["## Ablations (routing diagnostics from 4096 training windows of each distilled model)", "",
+              "| variant | success | task entropy | H_route | H_post | PPL | smallest expert | seeds | paper PPL |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for m in ABLATIONS + ("vdd",):
+        rows = grouped.get(m, [])
+        lines.append(f"| {label(m)} | {fmt(mean_std(rows, 'success_rate'))} | {fmt(mean_std(rows, 'task_entropy'))} | "
+                     f"{fmt(mean_std(rows, 'h_route'), 2)} | {fmt(mean_std(rows, 'h_post'), 2)} | "
+                     f"{fmt(mean_std(rows, 'ppl'), 2)} | {fmt(mean_std(rows, 'usage_min'), 3)} | {len(rows)}/{n_seeds} | "
+                     f"{PAPER_PPL.get(m, '—')} |")
+    lines += ["", "H in nats (log 8 = 2.079); PPL = exp(H(mean router usage)); for VDD the gate is the router and "
+              "q(z|a,s) on the demonstration actions the posterior.", "", "## Parameters", "",
+              "| method | trainable | total at inference |", "|---|---|---|"]
+    for m in MAIN:
+        rows = grouped.get(m)
+        if rows:
+            r = rows[0]
+            trainable = r.get("params_trainable", r.get("params_trunk"))
+            total = r.get("params_total", r.get("params_trunk"))
+            lines.append(f"| {label(m)} | {trainable:,} | {total:,} |")
+    rollout_files = {m: Path(d) / "rollouts.npz" for m, d in (cell_dirs or {}).items()
+                     if (Path(d) / "rollouts.npz").exists()}
+    grid = plot_rollout_grid(rollout_files, figures / "benchmark_rollouts.png")
+    if grid is not None:
+        lines += ["", "## Rollouts per method (first seed)", "", f"![rollouts per method]({grid.name})"]
+    missing = [f"{m} seed {s}" for m in sorted(set(LABELS) | set(grouped)) for s in seeds
+               if s not in [r["_cell_seed"] for r in grouped.get(m, [])]]
+    lines += ["", "## Cells not run yet", "", ", ".join(missing) if missing else "none", ""]
+    report.parent.mkdir(parents=True, exist_ok=True)
+    report.write_text("\n".join(lines))
+    return report

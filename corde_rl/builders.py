@@ -27,6 +27,20 @@ def resolve_device(name: str = "auto") -> torch.device:
     return torch.device(name)
 
 
+def start_run(cfg, experiment: str) -> tuple:
+    """A recipe's opening: (hydra run directory, device, logger), with every RNG seeded by ``cfg.seed``."""
+    from hydra.core.hydra_config import HydraConfig
+    from omegaconf import OmegaConf
+
+    from corde_rl.utils.logging import make_logger
+
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    seed_everything(cfg.seed)
+    logger = make_logger(cfg.logger.backend, run_dir, experiment, cfg.logger.project, cfg.logger.get("mode"),
+                         OmegaConf.to_container(cfg, resolve=True))
+    return run_dir, resolve_device(cfg.device), logger
+
+
 def demo_config(data_cfg) -> DemoConfig:
     mode_probs = data_cfg.get("mode_probs")
     return DemoConfig(n_demos=int(data_cfg["n_demos"]), seed=int(data_cfg["seed"]),

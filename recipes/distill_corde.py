@@ -9,17 +9,14 @@ import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from corde_envs.avoiding import AvoidingTask
 from corde_envs.avoiding.demonstrator import phase_of_y
-from corde_rl.builders import (corde_pipeline, distill_seed, evaluate_over_seeds, get_concept_encoder, get_corde,
-                               get_demos, get_teacher, make_replay_buffer, resolve_device)
+from corde_rl.builders import (start_run, corde_pipeline, distill_seed, evaluate_over_seeds, get_concept_encoder, get_corde,
+                               get_demos, get_teacher, make_replay_buffer)
 from corde_rl.metrics.expert_usage import plot_usage_along_field, rollout_experts, stage_alignment
 from corde_rl.metrics.plots import plot_labels_on_paths, plot_mapping
 from corde_rl.metrics.rollouts import save_rollouts
 from corde_rl.metrics.routing import routing_diagnostics
 from corde_rl.policies.corde import CoRDEPolicy
-from corde_rl.utils import seed_everything
-from corde_rl.utils.logging import make_logger
 from corde_rl.utils.timing import median_ms
 
 
@@ -42,11 +39,7 @@ def rollout_report(policy: CoRDEPolicy, result, run_dir: Path, device) -> dict:
 
 @hydra.main(config_path="config", config_name="distill_corde", version_base="1.3")
 def main(cfg: DictConfig) -> dict:
-    run_dir = Path(HydraConfig.get().runtime.output_dir)
-    seed_everything(cfg.seed)
-    device = resolve_device(cfg.device)
-    logger = make_logger(cfg.logger.backend, run_dir, "distill_corde", cfg.logger.project, cfg.logger.get("mode"),
-                         OmegaConf.to_container(cfg, resolve=True))
+    run_dir, device, logger = start_run(cfg, "distill_corde")
     d = cfg.distill
 
     dataset, _ = get_demos(cfg.data, cfg.cache_dir, cfg.progress)

@@ -1,29 +1,21 @@
 """VDD baseline on Avoiding: `python recipes/distill_vdd.py` (budget=smoke: under a minute)."""
 import json
 import shutil
-from pathlib import Path
 
 import hydra
 import torch
-from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from corde_rl.builders import evaluate_over_seeds, get_demos, get_teacher, get_vdd, make_replay_buffer, resolve_device
+from corde_rl.builders import start_run, evaluate_over_seeds, get_demos, get_teacher, get_vdd, make_replay_buffer
 from corde_rl.metrics.plots import plot_rollouts
 from corde_rl.metrics.rollouts import save_rollouts
-from corde_rl.utils import seed_everything
-from corde_rl.utils.logging import make_logger
 from corde_rl.utils.timing import median_ms
 from corde_rl.vdd_training import vdd_diagnostics, vdd_pipeline
 
 
 @hydra.main(config_path="config", config_name="distill_vdd", version_base="1.3")
 def main(cfg: DictConfig) -> dict:
-    run_dir = Path(HydraConfig.get().runtime.output_dir)
-    seed_everything(cfg.seed)
-    device = resolve_device(cfg.device)
-    logger = make_logger(cfg.logger.backend, run_dir, "distill_vdd", cfg.logger.project, cfg.logger.get("mode"),
-                         OmegaConf.to_container(cfg, resolve=True))
+    run_dir, device, logger = start_run(cfg, "distill_vdd")
     dataset, _ = get_demos(cfg.data, cfg.cache_dir, cfg.progress)
     teacher, _, _ = get_teacher(cfg, dataset, cfg.cache_dir, device, None, cfg.progress, cfg.retrain)
     teacher = teacher.to(device).eval().requires_grad_(False)

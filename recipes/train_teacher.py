@@ -5,27 +5,20 @@
     python recipes/train_teacher.py logger=wandb hydra.run.dir=outputs/my_run
 """
 import json
-from pathlib import Path
 
 import hydra
-from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from corde_rl.builders import evaluate_over_seeds, get_demos, get_teacher, resolve_device
+from corde_rl.builders import start_run, evaluate_over_seeds, get_demos, get_teacher
 from corde_rl.metrics.plots import plot_rollouts
 from corde_rl.metrics.rollouts import save_rollouts
-from corde_rl.utils import seed_everything
 from corde_rl.utils.checkpoint import save_checkpoint
-from corde_rl.utils.logging import log_metrics, make_logger
+from corde_rl.utils.logging import log_metrics
 
 
 @hydra.main(config_path="config", config_name="train_teacher", version_base="1.3")
 def main(cfg: DictConfig) -> dict:
-    run_dir = Path(HydraConfig.get().runtime.output_dir)
-    seed_everything(cfg.seed)
-    device = resolve_device(cfg.device)
-    logger = make_logger(cfg.logger.backend, run_dir, "train_teacher", cfg.logger.project,
-                         cfg.logger.get("mode"), OmegaConf.to_container(cfg, resolve=True))
+    run_dir, device, logger = start_run(cfg, "train_teacher")
 
     dataset, demo_stats = get_demos(cfg.data, cfg.cache_dir, cfg.progress)
     teacher, cached_at, trained = get_teacher(cfg, dataset, cfg.cache_dir, device, logger, cfg.progress, cfg.retrain)

@@ -7,7 +7,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 from torchrl.collectors import Collector
 
 from corde_envs.avoiding import MAX_STEPS, N_MODES

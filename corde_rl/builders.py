@@ -185,9 +185,14 @@ def get_corde(cfg, teacher: DiffusionPolicy, encoder, buffer, cache_dir, device,
                 int(d.steps), float(d.lr_experts), float(d.lr_router), float(d.mapping_alpha), float(d.mapping_eta),
                 int(d.mapping_warmup), logger=logger, device=device, progress=progress,
                 cosine_lr=bool(d.cosine_lr))
-    save_checkpoint(path, policy, "corde", parts,
-                    {"eval": {"nfe": int(d.eval.nfe), "sampler": str(d.eval.sampler), "fresh_start": d.fresh_start}})
+    save_checkpoint(path, policy, "corde", parts, {"eval": corde_sampling(d)})
     return policy.eval(), path, True
+
+
+def corde_sampling(d) -> dict:
+    """CoRDE's own inference settings from ``cfg.distill`` (what a corde.pt carries in ``extra.eval``)."""
+    return {"nfe": int(d.eval.nfe), "sampler": str(d.eval.sampler), "fresh_start": d.fresh_start,
+            "warm_start": d.eval.get("warm_start"), "n_action_steps": d.eval.get("n_action_steps")}
 
 
 def get_vdd(cfg, teacher: DiffusionPolicy, buffer, cache_dir, device, logger=None, progress: bool = True,

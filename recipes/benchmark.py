@@ -23,6 +23,7 @@ from corde_rl.benchmark.cells import make_cells, read_cell, run_missing
 from corde_rl.benchmark.report import write_report
 from corde_rl.builders import evaluate_over_seeds, make_teacher, resolve_device
 from corde_rl.nets.lora_experts import LoRAExperts
+from corde_rl.utils.cache import config_hash
 from corde_rl.utils.checkpoint import load_checkpoint
 from corde_rl.utils.timing import median_ms
 
@@ -33,10 +34,18 @@ CHECKPOINTS = {"checkpoint": ("diffusion_policy", "teacher.pt"), "corde_checkpoi
                "vdd_checkpoint": ("vdd", "vdd.pt")}
 
 
+def composed_config_key(recipe: str, overrides: list[str]) -> str:
+    """A hash of the config the recipe will run with (run-place keys left out)."""
+    from hydra import compose
+
+    composed = OmegaConf.to_container(compose(config_name=recipe, overrides=overrides), resolve=True)
+    return config_hash({k: v for k, v in composed.items() if k not in ("cache_dir", "progress", "logger")})
+
+
 def table_cells(cfg: DictConfig) -> list:
     t = cfg.table
     methods = OmegaConf.to_container(t.methods, resolve=True)
-    return make_cells(methods, list(t.seeds), list(t.common))
+    return make_cells(methods, list(t.seeds), list(t.common), composed_config_key)
 
 
 def cells_dir(cfg: DictConfig) -> Path:

@@ -1,6 +1,5 @@
 """CoRDE distillation on Avoiding: `python recipes/distill_corde.py` (budget=smoke: under a minute)."""
 import json
-import shutil
 from pathlib import Path
 
 import hydra
@@ -10,13 +9,14 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from corde_envs.avoiding.demonstrator import phase_of_y
-from corde_rl.builders import (start_run, corde_pipeline, distill_seed, evaluate_over_seeds, get_concept_encoder, get_corde,
-                               get_demos, get_teacher, make_replay_buffer)
+from corde_rl.builders import (corde_pipeline, corde_sampling, distill_seed, evaluate_over_seeds, get_concept_encoder,
+                               get_corde, get_demos, get_teacher, make_replay_buffer, start_run)
 from corde_rl.metrics.expert_usage import plot_usage_along_field, rollout_experts, stage_alignment
 from corde_rl.metrics.plots import plot_labels_on_paths, plot_mapping
 from corde_rl.metrics.rollouts import save_rollouts
 from corde_rl.metrics.routing import routing_diagnostics
 from corde_rl.policies.corde import CoRDEPolicy
+from corde_rl.utils.checkpoint import copy_checkpoint
 from corde_rl.utils.timing import median_ms
 
 
@@ -50,13 +50,13 @@ def main(cfg: DictConfig) -> dict:
 
     policy, corde_path, _ = get_corde(cfg, teacher, encoder, buffer, cfg.cache_dir, device, logger, cfg.progress,
                                       bool(cfg.retrain_corde))
-    shutil.copy2(corde_path, run_dir / "corde.pt")
+    copy_checkpoint(corde_path, run_dir / "corde.pt", {"eval": corde_sampling(d)})  # this run's sampling
     experts, router, prior = policy.experts, policy.router, policy.prior
     with torch.no_grad():
         td = corde_pipeline(d, teacher, policy)(buffer.sample(4096).to(device))
     routing = routing_diagnostics(td["router_probs"], td["responsibility"])
     plot_mapping(prior.mapping.cpu(), run_dir / "p_ce.png")
-    corde_eval = OmegaConf.merge(cfg.eval, {"nfe": d.eval.nfe, "sampler": d.eval.sampler, "fresh_start": d.fresh_start})
+    corde_eval = OmegaConf.merge(cfg.eval, {k: v for k, v in corde_sampling(d).items() if v is not None})
     summary, per_seed, results = evaluate_over_seeds(policy, corde_eval, device)
     save_rollouts(results[0], run_dir / "rollouts.npz")
     rollout = rollout_report(policy, results[0], run_dir, device)

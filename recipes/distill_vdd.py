@@ -6,7 +6,7 @@ import hydra
 import torch
 from omegaconf import DictConfig
 
-from corde_rl.builders import start_run, evaluate_over_seeds, get_demos, get_teacher, get_vdd, make_replay_buffer
+from corde_rl.builders import evaluate_over_seeds, get_demos, get_teacher, get_vdd, make_replay_buffer, start_run
 from corde_rl.metrics.plots import plot_rollouts
 from corde_rl.metrics.rollouts import save_rollouts
 from corde_rl.utils.timing import median_ms

@@ -9,7 +9,7 @@ import json
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from corde_rl.builders import start_run, evaluate_over_seeds, get_demos, get_teacher
+from corde_rl.builders import evaluate_over_seeds, get_demos, get_teacher, start_run
 from corde_rl.metrics.plots import plot_rollouts
 from corde_rl.metrics.rollouts import save_rollouts
 from corde_rl.utils.checkpoint import save_checkpoint

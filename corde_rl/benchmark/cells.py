@@ -1,6 +1,7 @@
 """Benchmark cells: one method at one seed, run as its recipe in a subprocess, cached on disk.
 
-A cell's directory is keyed by a hash of everything that shapes it (recipe, overrides, seed);
+A cell's directory is keyed by a hash of everything that shapes it (recipe, overrides, seed and,
+given a ``fingerprint``, the recipe's whole composed config, so a changed default is a new cell);
 it is finished when its ``metrics.json`` exists (the recipes write it last), so an interrupted
 cell is simply run again and a rerun of the benchmark fills only what is missing.
 """
@@ -30,6 +31,7 @@ class Cell:
     recipe: str
     seed: int
     overrides: tuple[str, ...] = field(default=())
+    config_key: str = ""
 
     def command(self, root: Path, run_dir: Path, cache_dir: Path) -> list[str]:
         return [sys.executable, str(root / "recipes" / f"{self.recipe}.py"), *self.overrides,
@@ -37,18 +39,22 @@ class Cell:
                 "progress=false"]
 
     def directory(self, cells_dir: Path) -> Path:
-        return Path(cells_dir) / self.method / f"seed{self.seed}_{config_hash(self.recipe, self.overrides, self.seed)}"
+        key = config_hash(self.recipe, self.overrides, self.seed, self.config_key)
+        return Path(cells_dir) / self.method / f"seed{self.seed}_{key}"
 
 
-def make_cells(methods: dict, seeds, common: list[str]) -> list[Cell]:
+def make_cells(methods: dict, seeds, common: list[str], fingerprint=None) -> list[Cell]:
     """Every method (name -> {recipe, overrides}) at every seed, seeds outermost (a partial run
-    then covers every method at the first seeds)."""
+    then covers every method at the first seeds). ``fingerprint(recipe, overrides)`` -> str, if
+    given, keys each cell by its full config as well."""
     cells = []
     for seed in seeds:
         for name, spec in methods.items():
             if spec["recipe"] not in SEED_OVERRIDES:
                 raise ValueError(f"method '{name}': recipe must be one of {sorted(SEED_OVERRIDES)}, got '{spec['recipe']}'")
-            cells.append(Cell(name, spec["recipe"], int(seed), tuple(common) + tuple(spec.get("overrides") or ())))
+            overrides = tuple(common) + tuple(spec.get("overrides") or ())
+            key = fingerprint(spec["recipe"], [*overrides, *SEED_OVERRIDES[spec["recipe"]](int(seed))]) if fingerprint else ""
+            cells.append(Cell(name, spec["recipe"], int(seed), overrides, key))
     return cells
 
 

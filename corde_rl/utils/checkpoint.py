@@ -47,3 +47,13 @@ def load_checkpoint(path: str | Path, map_location="cpu"):
     module = KINDS[kind](**payload["hparams"])
     module.load_state_dict(payload["state_dict"])
     return module.to(map_location), payload
+
+
+def copy_checkpoint(src: str | Path, dst: str | Path, extra: dict) -> None:
+    """``src`` written to ``dst`` with ``extra`` merged into its extra (e.g. this run's sampling settings)."""
+    payload = torch.load(src, map_location="cpu", weights_only=False)
+    payload["extra"] = payload.get("extra", {}) | extra
+    dst = Path(dst)
+    tmp = dst.with_suffix(dst.suffix + ".tmp")
+    torch.save(payload, tmp)
+    tmp.replace(dst)

@@ -33,4 +33,6 @@ top_k: 1
 eval:                 # CoRDE's own sampling (the teacher keeps eval/*)
   nfe: 1
   sampler: ddim
+  n_action_steps: 1   # a one-call plan is cheap enough to replan at every step (null: data.n_action_steps)
+  warm_start: 0.2     # each replan: the rest of the previous plan noised to 20 % of the schedule, one jump
   nfe_sweep: []      # more NFEs to evaluate on the seeds of eval/* (e.g. [2, 4, 8]; benchmark.py part=latency sweeps them)

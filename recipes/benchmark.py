@@ -74,7 +74,7 @@ def table_part(cfg: DictConfig, device) -> dict:
     latency = json.loads(record.read_text()) if record.exists() else None
     first = {c.method: c.directory(cells_dir(cfg)) for c in cells if c.seed == t.seeds[0] and c in results}
     report = write_report(results, list(t.seeds), latency, Path(t.report), Path(t.figures),
-                          "python recipes/benchmark.py", first)
+                          "python recipes/benchmark.py", first, Path(t.analysis) if t.get("analysis") else None)
     print(f"{len(results)}/{len(cells)} cells finished; report: {report}")
     print(report.read_text().split("## Inference latency")[0])
     return {"part": "table", "finished": len(results), "cells": len(cells), "report": str(report)}

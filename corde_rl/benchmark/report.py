@@ -123,7 +123,7 @@ def latency_section(latency: dict | None) -> list[str]:
 
 
 def write_report(results: dict, seeds, latency: dict | None, report: Path, figures: Path, command: str,
-                 cell_dirs: dict | None = None) -> Path:
+                 cell_dirs: dict | None = None, analysis: Path | None = None) -> Path:
     """Writes the Markdown report (and its pictures) from whatever cells have finished."""
     grouped = by_method(results)
     figures.mkdir(parents=True, exist_ok=True)
@@ -172,6 +172,9 @@ def write_report(results: dict, seeds, latency: dict | None, report: Path, figur
     grid = plot_rollout_grid(rollout_files, figures / "benchmark_rollouts.png")
     if grid is not None:
         lines += ["", "## Rollouts per method (first seed)", "", f"![rollouts per method]({grid.name})"]
+    if analysis is not None and Path(analysis).exists():  # hand-written reading of the tables, kept beside them
+        lines += ["", "## Analysis", "", f"(from {Path(analysis).name}, written by hand for the run it names)", "",
+                  Path(analysis).read_text().strip()]
     missing = [f"{m} seed {s}" for m in sorted(set(LABELS) | set(grouped)) for s in seeds
                if s not in [r["_cell_seed"] for r in grouped.get(m, [])]]
     lines += ["", "## Cells not run yet", "", ", ".join(missing) if missing else "none", ""]

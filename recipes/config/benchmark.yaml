@@ -44,6 +44,7 @@ table:                # part=table: each method at each seed, one cell each, cac
   common: []          # overrides for every cell (e.g. [budget=smoke])
   report: docs/results.md
   figures: docs       # where the report's pictures go
+  analysis: docs/benchmark_analysis.md  # hand-written reading of the tables, embedded in the report
   methods:            # name -> the recipe and overrides that make it; identical data, trunk, K, budgets
     diffusion_policy: {recipe: train_teacher, overrides: []}
     corde: {recipe: distill_corde, overrides: [distill=corde]}

@@ -95,8 +95,9 @@ def time_policy(name: str, policy, cfg: DictConfig, device, nfes, eval_cfg, samp
         row = {"nfe": int(nfe)}
         for batch in cfg.latency.batch_sizes:
             obs = torch.randn(int(batch), policy.n_obs_steps, AvoidingTask.obs_dim, device=device)
-            ms = median_ms(lambda: policy.sample_chunk(obs, nfe=int(nfe), **sample_kwargs),
-                           cfg.latency.repeats, cfg.latency.warmup, device)
+            ms = statistics.median(median_ms(lambda: policy.sample_chunk(obs, nfe=int(nfe), **sample_kwargs),
+                                             cfg.latency.repeats, cfg.latency.warmup, device)
+                                   for _ in range(int(cfg.latency.rounds)))  # a burst of load hits one round
             metrics[f"latency_ms_{name}_nfe{nfe}_b{batch}"] = row[f"b{batch}"] = ms
         metrics[f"latency_ms_{name}_nfe{nfe}"] = row[f"b{cfg.latency.batch_sizes[0]}"]
         if cfg.latency.quality and eval_cfg is not None:

@@ -23,6 +23,7 @@ latency:
   batch_sizes: [1, 64]
   repeats: 20
   warmup: 3
+  rounds: 5           # each latency: the median of 5 rounds of `repeats` calls
   quality: true       # also evaluate success / entropy at each NFE (needs a checkpoint)
 experts_bench:        # part=experts: the LoRA ensemble of distill/corde.yaml's size
   n_experts: 8

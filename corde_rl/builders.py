@@ -139,10 +139,10 @@ CORDE_KEY_EXCLUDED = ("beta", "top_k", "eval", "seed")
 CORDE_KEY_NEUTRAL = {"lambda_mode": "confidence", "router_target": "responsibility"}
 
 
-def distill_seed(cfg) -> int:
-    """The distillation's seed: ``distill.seed``, or the run's ``seed`` when that is null (the teacher and
+def distill_seed(cfg, group: str = "distill") -> int:
+    """The distillation's seed: ``<group>.seed``, or the run's ``seed`` when that is null (the teacher and
     the concept encoder always use ``seed``, so distillation seeds can vary over one teacher)."""
-    own = cfg.distill.get("seed")
+    own = cfg[group].get("seed")
     return int(cfg.seed if own is None else own)
 
 
@@ -206,7 +206,7 @@ def get_vdd(cfg, teacher: DiffusionPolicy, buffer, cache_dir, device, logger=Non
     from corde_rl.vdd_training import train_vdd
 
     v = cfg.vdd
-    seed = int(cfg.seed if v.get("seed") is None else v.seed)
+    seed = distill_seed(cfg, "vdd")
     parts = {k: OmegaConf.to_container(cfg[k], resolve=True) for k in ("data", "model", "diffusion", "optim")}
     parts["vdd"] = {k: x for k, x in OmegaConf.to_container(v, resolve=True).items() if k not in ("gate", "seed")}
     path = cache_path(cache_dir, "vdd", parts, seed, avoiding_xml()) / "vdd.pt"

@@ -6,7 +6,7 @@ import hydra
 import torch
 from omegaconf import DictConfig
 
-from corde_rl.builders import evaluate_over_seeds, get_demos, get_teacher, get_vdd, make_replay_buffer, start_run
+from corde_rl.builders import distill_seed, evaluate_over_seeds, get_demos, get_teacher, get_vdd, make_replay_buffer, start_run
 from corde_rl.metrics.plots import plot_rollouts
 from corde_rl.metrics.rollouts import save_rollouts
 from corde_rl.utils.timing import median_ms
@@ -32,7 +32,7 @@ def main(cfg: DictConfig) -> dict:
                       f"VDD: success {per_seed[0]['success_rate']:.2f}, entropy {per_seed[0]['task_entropy']:.2f}")
     obs = dataset["observation"][: teacher.n_obs_steps].unsqueeze(0).to(device)
     params = sum(p.numel() for p in policy.net.parameters())
-    metrics = {"method": "vdd", "task": cfg.env.name, "seed": cfg.seed, "distill_seed": cfg.vdd.seed} | summary | {
+    metrics = {"method": "vdd", "task": cfg.env.name, "seed": cfg.seed, "distill_seed": distill_seed(cfg, "vdd")} | summary | {
         "h_route": routing["h_route"], "h_post": routing["h_post"], "ppl": routing["ppl"],
         "usage_min": routing["usage_min"], "params_trainable": params, "params_total": params,
         "latency_ms": median_ms(lambda: policy.sample_chunk(obs), 20, 3, device), "per_seed": per_seed}

@@ -25,7 +25,7 @@ def by_method(results: dict) -> dict:
     """{cell: metrics} -> {method: [metrics of each finished seed, by seed]}."""
     out = {}
     for cell, metrics in sorted(results.items(), key=lambda item: (item[0].method, item[0].seed)):
-        out.setdefault(cell.method, []).append(metrics | {"_cell_seed": cell.seed, "_dir": None})
+        out.setdefault(cell.method, []).append(metrics | {"_cell_seed": cell.seed})
     return out
 
 

@@ -19,7 +19,7 @@ cache_dir: cache
 progress: true
 latency:
   nfes: [1, 8, 32, 64]
-  corde_nfes: [1, 2, 4, 8]
+  corde_nfes: [1, 8, 32, 64]   # the issue's NFEs, as the teacher's
   batch_sizes: [1, 64]
   repeats: 20
   warmup: 3

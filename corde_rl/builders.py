@@ -1,24 +1,34 @@
-"""Builders shared by the recipes: device, demonstrations, policies, replay buffers, evaluation."""
+"""Builders shared by the recipes: one ``Builder`` per run makes (or reuses) every artefact.
+
+    b = Builder(cfg, device=device, logger=logger)
+    dataset = b.demos()            # the task's scripted demonstrations, cached
+    teacher = b.teacher()          # keyed by its config and the demos' fingerprint
+    encoder = b.concept_encoder()  # keyed by its config and the demos' fingerprint
+    corde = b.corde()              # keyed by cfg.distill and the teacher's and encoder's fingerprints
+    summary, per_seed, results = b.evaluate(corde, b.corde_sampling())
+
+Each artefact is built once per fingerprint (``corde_rl.utils.cache.cached``); ``b.fingerprints``
+holds those of this run.
+"""
 import json
-import shutil
 from pathlib import Path
 
-import numpy as np
 import torch
-from tqdm.auto import tqdm
+from omegaconf import OmegaConf
 
-from corde_envs.avoiding import N_MODES, AvoidingDemonstrator, AvoidingTask, DemoConfig
-from corde_envs.avoiding.model import avoiding_xml
 from corde_rl.data.dataset import demos_to_tensordict, load_dataset, save_dataset
 from corde_rl.data.replay import make_replay_buffer
-from corde_rl.metrics.entropy import task_entropy
-from corde_rl.metrics.rollouts import evaluate_avoiding
-from corde_rl.policies.diffusion import DiffusionPolicy
+from corde_rl.evaluation.demos import replay_demos
+from corde_rl.evaluation.seeds import evaluate_over_seeds
+from corde_rl.tasks import get_task
 from corde_rl.utils import seed_everything
-from corde_rl.utils.cache import cache_path
+from corde_rl.utils.cache import cached
+from corde_rl.utils.checkpoint import load_checkpoint, save_checkpoint
 
-__all__ = ["resolve_device", "get_demos", "make_teacher", "make_replay_buffer", "evaluate_over_seeds",
-           "summarise"]
+__all__ = ["Builder", "resolve_device", "make_task", "start_run"]
+
+CONCEPT_KINDS = ("autocgp", "himacon", "oracle", "none")
+CORDE_INFERENCE_KEYS = ("beta", "top_k", "eval", "seed")  # not part of a distilled CoRDE's key
 
 
 def resolve_device(name: str = "auto") -> torch.device:
@@ -27,271 +37,261 @@ def resolve_device(name: str = "auto") -> torch.device:
     return torch.device(name)
 
 
-def start_run(cfg, experiment: str) -> tuple:
-    """A recipe's opening: (hydra run directory, device, logger), with every RNG seeded by ``cfg.seed``."""
-    from hydra.core.hydra_config import HydraConfig
-    from omegaconf import OmegaConf
+def container(node) -> dict:
+    return OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else dict(node)
 
+
+def make_task(cfg):
+    """The task named by ``cfg.task.name`` with every ``cfg.env.*`` setting."""
+    return get_task(str(cfg.task.name), **container(cfg.get("env") or {}))
+
+
+def start_run(cfg, experiment: str) -> tuple:
+    """A recipe's opening: the config validated (before anything is built), every RNG seeded by
+    ``cfg.seed``; returns (hydra run directory, device, logger)."""
+    from hydra.core.hydra_config import HydraConfig
+
+    from corde_rl.config import validate_config
     from corde_rl.utils.logging import make_logger
 
+    validate_config(cfg)
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     seed_everything(cfg.seed)
-    logger = make_logger(cfg.logger.backend, run_dir, experiment, cfg.logger.project, cfg.logger.get("mode"),
-                         OmegaConf.to_container(cfg, resolve=True))
+    logger = make_logger(cfg.logger.backend, run_dir, experiment=experiment, project=cfg.logger.project,
+                         wandb_mode=cfg.logger.get("mode"), config=container(cfg))
     return run_dir, resolve_device(cfg.device), logger
 
 
-def demo_config(data_cfg) -> DemoConfig:
-    mode_probs = data_cfg.get("mode_probs")
-    return DemoConfig(n_demos=int(data_cfg["n_demos"]), seed=int(data_cfg["seed"]),
-                      mode_probs=list(mode_probs) if mode_probs is not None else None)
-
-
-def get_demos(data_cfg, cache_dir: str | Path, progress: bool = True) -> tuple:
-    """The demo dataset for ``data_cfg`` (generated once, then read from the cache) and its stats."""
-    cfg = demo_config(data_cfg)
-    # the scene (physics, geometry) is part of the key: demos replayed in another scene are stale
-    path = cache_path(cache_dir, "demos", vars(cfg), avoiding_xml())
-    data_path, stats_path = path / "data", path / "stats.json"
-    if not stats_path.exists():
-        shutil.rmtree(path, ignore_errors=True)  # an interrupted earlier write, never a finished one
-        with tqdm(total=cfg.n_demos, desc="demos", disable=not progress) as bar:
-            demos = AvoidingDemonstrator(cfg).generate(progress=bar)
-        td = demos_to_tensordict(demos)
-        path.mkdir(parents=True, exist_ok=True)
-        save_dataset(td, data_path)
-        lengths = [len(d["action"]) for d in demos]
-        success, modes = replay_demos(td)
-        stats = {"n_demos": len(demos), "n_steps": int(td.batch_size[0]), "modes_present": len(set(modes[success].tolist())),
-                 "demo_mode_entropy": task_entropy(modes[success], N_MODES),
-                 "demo_success_rate": float(success.mean()),
-                 "demo_mode_matches_label": float((modes == np.array([d["mode"] for d in demos])).mean()),
-                 "demo_length_min": min(lengths), "demo_length_max": max(lengths),
-                 "demo_length_mean": float(np.mean(lengths)), "path": str(data_path)}
-        stats_path.write_text(json.dumps(stats, indent=2))
-    stats = json.loads(stats_path.read_text())
-    return load_dataset(data_path, AvoidingTask.obs_dim, AvoidingTask.action_dim), stats
-
-
-def replay_demos(dataset) -> tuple[np.ndarray, np.ndarray]:
-    """Replays every episode's actions in a fresh task: (success [E], 9-bit mode [E])."""
-    episode = dataset["episode"].numpy()
-    starts = np.flatnonzero(np.r_[True, episode[1:] != episode[:-1]])
-    ends = np.r_[starts[1:], len(episode)]
-    actions = dataset["action"].numpy()
-    task = AvoidingTask(len(starts))
-    task.reset()
-    success = np.zeros(len(starts), dtype=bool)
-    done = np.zeros(len(starts), dtype=bool)
-    for t in range(int((ends - starts).max())):
-        step = np.stack([actions[min(s + t, e - 1)] for s, e in zip(starts, ends)])
-        res = task.step(step)
-        success |= res.success & ~done
-        done |= res.success | res.collision | res.truncated
-    return success, task.modes.modes()
-
-
-def make_teacher(cfg, obs_dim: int, action_dim: int) -> DiffusionPolicy:
-    return DiffusionPolicy(
-        obs_dim=obs_dim, action_dim=action_dim, horizon=int(cfg.data.horizon),
-        n_obs_steps=int(cfg.data.n_obs_steps), n_action_steps=int(cfg.data.n_action_steps),
-        denoiser=dict(cfg.model), num_diffusion_steps=int(cfg.diffusion.num_steps),
-        schedule=cfg.diffusion.schedule, prediction_type=cfg.diffusion.prediction_type,
-        clip_sample=float(cfg.diffusion.clip_sample),
-    )
-
-
-def get_teacher(cfg, dataset, cache_dir, device, logger=None, progress: bool = True, retrain: bool = False) -> tuple:
-    """The teacher for this data / model / diffusion / optim config: trained once, then cached
-    (``retrain`` trains and overwrites anyway). Returns (teacher, checkpoint path, trained now)."""
-    from omegaconf import OmegaConf
-
-    from corde_rl.training import train_diffusion_policy
-    from corde_rl.utils.checkpoint import load_checkpoint, save_checkpoint
-
-    parts = {k: OmegaConf.to_container(cfg[k], resolve=True) for k in ("data", "model", "diffusion", "optim")}
-    path = cache_path(cache_dir, "teacher", parts, cfg.seed, avoiding_xml()) / "teacher.pt"
-    if path.exists() and not retrain:
-        teacher, _ = load_checkpoint(path, map_location=device)
-        return teacher, path, False
-    policy = make_teacher(cfg, AvoidingTask.obs_dim, AvoidingTask.action_dim)
-    policy.set_normalizers(dataset["observation"], dataset["action"])
-    buffer = make_replay_buffer(dataset, cfg.data.n_obs_steps, cfg.data.horizon, cfg.data.batch_size)
-    teacher = train_diffusion_policy(policy.to(device), buffer, device=device, logger=logger, progress=progress,
-                                     **cfg.optim)
-    save_checkpoint(path, teacher, "diffusion_policy", parts)
-    return teacher, path, True
-
-
-def corde_pipeline(d, teacher: DiffusionPolicy, policy):
-    """The distillation step (one TensorDictSequential) over a CoRDE policy's parts, from ``cfg.distill``."""
-    from corde_rl.modules.pipeline import make_corde_pipeline
-
-    fresh_step = teacher.start_step(float(d.fresh_start), "distill.fresh_start")
-    return make_corde_pipeline(teacher, policy.prior, policy.experts, policy.router, float(d.lambda_max),
-                               float(d.evidence_temperature), (0, fresh_step + 1), int(d.target_steps), fresh_step,
-                               float(d.fresh_fraction), bool(d.relative_evidence), str(d.lambda_mode))
-
-
-# inference-only settings and the seed (keyed on its own) are not part of a distilled CoRDE's cache
-# key; settings added later are left out at their neutral value, so earlier entries stay valid
-CORDE_KEY_EXCLUDED = ("beta", "top_k", "eval", "seed")
-CORDE_KEY_NEUTRAL = {"lambda_mode": "confidence", "router_target": "responsibility"}
-
-
 def distill_seed(cfg, group: str = "distill") -> int:
-    """The distillation's seed: ``<group>.seed``, or the run's ``seed`` when that is null (the teacher and
-    the concept encoder always use ``seed``, so distillation seeds can vary over one teacher)."""
+    """``<group>.seed``, or the run's ``seed`` when null (teacher and encoder always use ``seed``)."""
     own = cfg[group].get("seed")
     return int(cfg.seed if own is None else own)
 
 
-def get_corde(cfg, teacher: DiffusionPolicy, encoder, buffer, cache_dir, device, logger=None,
-              progress: bool = True, retrain: bool = False) -> tuple:
-    """CoRDE distilled from ``teacher`` with ``cfg.distill``: trained once, then cached by the configs
-    that shape it (inference-only settings excluded). Returns (policy, checkpoint path, trained now)."""
-    from omegaconf import OmegaConf
+class Builder:
+    def __init__(self, cfg, *, device="cpu", logger=None, progress: bool | None = None):
+        self.cfg, self.device, self.logger = cfg, torch.device(device), logger
+        self.progress = bool(cfg.get("progress", True) if progress is None else progress)
+        self.cache_dir = Path(cfg.cache_dir)
+        self.task = make_task(cfg)
+        self.fingerprints: dict[str, str] = {}
+        self.demo_stats: dict = {}
+        self._dataset = None
 
-    from corde_rl.distill import train_corde
-    from corde_rl.modules.concept_prior import ConceptPriorNet
-    from corde_rl.nets.lora_experts import LoRAExperts
-    from corde_rl.nets.router import RouterNet
-    from corde_rl.objectives.corde import CoRDELoss
-    from corde_rl.policies.corde import CoRDEPolicy
-    from corde_rl.utils.checkpoint import load_checkpoint, save_checkpoint
+    def _record(self, artefact):
+        self.fingerprints[artefact.kind] = artefact.fingerprint
+        return artefact
 
-    d = cfg.distill
-    seed = distill_seed(cfg)
-    parts = {k: OmegaConf.to_container(cfg[k], resolve=True) for k in ("data", "model", "diffusion", "optim", "concepts")}
-    parts["distill"] = {k: v for k, v in OmegaConf.to_container(d, resolve=True).items()
-                        if k not in CORDE_KEY_EXCLUDED and CORDE_KEY_NEUTRAL.get(k, object()) != v}
-    path = cache_path(cache_dir, "corde", parts, seed, avoiding_xml()) / "corde.pt"
-    merged = int(d.top_k) == 1
-    if path.exists() and not retrain:
-        cached, _ = load_checkpoint(path, map_location=device)
-        policy = CoRDEPolicy(cached.teacher, cached.experts, cached.router, cached.prior, float(d.beta), int(d.top_k),
-                             merged)  # this run's inference settings, checked like any new policy
-        return policy.eval(), path, False
-    seed_everything(seed)  # LoRA A, the router and the batches: the distillation's own seed
-    generator = torch.Generator().manual_seed(seed)
-    prior = ConceptPriorNet(encoder, int(cfg.concepts.n_concepts), int(d.n_experts), str(d.mapping_init),
-                            float(d.mapping_init_noise), generator, float(d.mapping_init_peak))
-    experts = LoRAExperts(teacher.denoiser, int(d.n_experts), int(d.rank), float(d.alpha), bool(d.lora_mlp),
-                          float(d.init_b_std))
-    router = RouterNet(teacher.obs_dim, teacher.n_obs_steps, int(d.n_experts), int(d.router_hidden))
-    policy = CoRDEPolicy(teacher, experts, router, prior, float(d.beta), int(d.top_k), merged).to(device)
-    loss = CoRDELoss(float(d.data_weight), str(d.loss_weighting), teacher.schedule, str(d.router_target))
-    train_corde(corde_pipeline(d, teacher, policy), loss, prior, experts, router, buffer,
-                int(d.steps), float(d.lr_experts), float(d.lr_router), float(d.mapping_alpha), float(d.mapping_eta),
-                int(d.mapping_warmup), logger=logger, device=device, progress=progress,
-                cosine_lr=bool(d.cosine_lr))
-    save_checkpoint(path, policy, "corde", parts, {"eval": corde_sampling(d)})
-    return policy.eval(), path, True
+    # demonstrations
+    def demos(self):
+        """The task's demonstrations for ``cfg.data`` / ``cfg.task.demo`` (generated once, then reused)."""
+        if self._dataset is not None:
+            return self._dataset
+        cfg, task = self.cfg, self.task
+        demo = task.check_demo_settings(container(cfg.task.get("demo") or {}))
+        key = {"task": task.name, "env": task.settings, "scene": task.fingerprint(), "demo": demo,
+               "n_demos": int(cfg.data.n_demos), "seed": int(cfg.data.seed)}
 
+        def build(path: Path) -> None:
+            from tqdm.auto import tqdm
 
-def corde_sampling(d) -> dict:
-    """CoRDE's own inference settings from ``cfg.distill`` (what a corde.pt carries in ``extra.eval``)."""
-    return {"nfe": int(d.eval.nfe), "sampler": str(d.eval.sampler), "fresh_start": d.fresh_start,
-            "warm_start": d.eval.get("warm_start"), "n_action_steps": d.eval.get("n_action_steps")}
+            with tqdm(total=key["n_demos"], desc="demos", disable=not self.progress) as bar:
+                episodes = task.demonstrations(key["n_demos"], key["seed"], progress=bar, **demo)
+            td = demos_to_tensordict(episodes)
+            save_dataset(td, path / "data")
+            stats = replay_demos(task, td)
+            (path / "stats.json").write_text(json.dumps(stats, indent=2))
 
+        art = self._record(cached(self.cache_dir, "demos", config=key, build=build))
+        self.demo_stats = json.loads((art.path / "stats.json").read_text()) | {"path": str(art.path / "data")}
+        self._dataset = load_dataset(art.path / "data", task.obs_dim, task.action_dim)
+        return self._dataset
 
-def get_vdd(cfg, teacher: DiffusionPolicy, buffer, cache_dir, device, logger=None, progress: bool = True,
-            retrain: bool = False) -> tuple:
-    """VDD distilled from ``teacher`` with ``cfg.vdd``: trained once, then cached (``vdd.gate`` is
-    inference-only). Returns (policy, checkpoint path, trained now)."""
-    from omegaconf import OmegaConf
+    def replay_buffer(self, batch_size: int | None = None):
+        data = self.cfg.data
+        return make_replay_buffer(self.demos(), n_obs_steps=int(data.n_obs_steps), horizon=int(data.horizon),
+                                  batch_size=int(batch_size or data.batch_size))
 
-    from corde_rl.policies.vdd import VDDPolicy
-    from corde_rl.utils.checkpoint import load_checkpoint, save_checkpoint
-    from corde_rl.vdd_training import train_vdd
+    # teacher
+    def make_teacher(self):
+        from corde_rl.policies.diffusion import DiffusionPolicy
 
-    v = cfg.vdd
-    seed = distill_seed(cfg, "vdd")
-    parts = {k: OmegaConf.to_container(cfg[k], resolve=True) for k in ("data", "model", "diffusion", "optim")}
-    parts["vdd"] = {k: x for k, x in OmegaConf.to_container(v, resolve=True).items() if k not in ("gate", "seed")}
-    path = cache_path(cache_dir, "vdd", parts, seed, avoiding_xml()) / "vdd.pt"
-    if path.exists() and not retrain:
-        cached, _ = load_checkpoint(path, map_location=device)
-        cached.gate = str(v.gate)
-        return cached.eval(), path, False
-    seed_everything(seed)
-    policy = VDDPolicy.from_teacher(teacher, str(v.gate), **OmegaConf.to_container(v.net, resolve=True)).to(device)
-    train_vdd(policy, teacher, buffer, int(v.steps), float(v.lr), float(v.lr_gate), int(v.expert_steps),
-              tuple(v.t_range), int(v.n_samples), bool(v.cosine_lr), logger, device=device, progress=progress)
-    save_checkpoint(path, policy, "vdd", parts)
-    return policy.eval(), path, True
+        cfg, task = self.cfg, self.task
+        return DiffusionPolicy(
+            obs_dim=task.obs_dim, action_dim=task.action_dim, horizon=int(cfg.data.horizon),
+            n_obs_steps=int(cfg.data.n_obs_steps), n_action_steps=int(cfg.data.n_action_steps),
+            denoiser=container(cfg.model), num_diffusion_steps=int(cfg.diffusion.num_steps),
+            schedule=cfg.diffusion.schedule, prediction_type=cfg.diffusion.prediction_type,
+            clip_sample=float(cfg.diffusion.clip_sample))
 
+    def teacher(self, retrain: bool = False):
+        """The teacher for data / model / diffusion / optim / seed, trained once on these demos."""
+        from corde_rl.training.teacher import train_diffusion_policy
 
-CONCEPT_KINDS = ("autocgp", "himacon", "oracle", "none")
+        cfg, dataset = self.cfg, self.demos()
+        key = {k: container(cfg[k]) for k in ("data", "model", "diffusion", "optim")} | {"seed": int(cfg.seed)}
 
+        def build(path: Path) -> None:
+            seed_everything(int(cfg.seed))
+            policy = self.make_teacher()
+            policy.set_normalizers(dataset["observation"], dataset["action"])
+            teacher = train_diffusion_policy(policy.to(self.device), self.replay_buffer(), device=self.device,
+                                             logger=self.logger, progress=self.progress, **container(cfg.optim))
+            save_checkpoint(path / "teacher.pt", teacher, kind="diffusion_policy", config=key)
 
-def get_concept_encoder(cfg, dataset, buffer, cache_dir, device, progress: bool = True):
-    """The frozen concept encoder for ``cfg.concepts`` (learnt ones trained once on the demos, then cached)."""
-    from omegaconf import OmegaConf
+        art = self._record(cached(self.cache_dir, "teacher", config=key, build=build, rebuild=retrain,
+                                  upstream={"demos": self.fingerprints["demos"]}))
+        self.teacher_path = art.path / "teacher.pt"
+        return load_checkpoint(self.teacher_path, map_location=self.device)[0].eval()
 
-    from corde_envs.avoiding.geometry import LAYER_Y
-    from corde_rl.concepts.reference import OracleConcepts, UniformConcepts
-    from corde_rl.concepts.training import train_autocgp, train_himacon
-    from corde_rl.utils.checkpoint import load_checkpoint, save_checkpoint
+    # concept encoder
+    def concept_encoder(self):
+        """The frozen concept encoder for ``cfg.concepts`` (learnt ones trained once on the demos, label-free)."""
+        from corde_rl.concepts.reference import UniformConcepts
+        from corde_rl.concepts.training import train_autocgp, train_himacon
 
-    c = cfg.concepts
-    if c.kind not in CONCEPT_KINDS:
-        raise ValueError(f"concepts.kind must be one of {CONCEPT_KINDS}, got '{c.kind}'")
-    if c.kind == "oracle":  # the demonstrator's phase rule on the end effector's y (observation dim 3)
-        encoder = OracleConcepts(LAYER_Y, coordinate=3)
-        if int(c.n_concepts) != encoder.n_concepts:
-            raise ValueError(f"the oracle has {encoder.n_concepts} phases; set concepts.n_concepts={encoder.n_concepts}")
-        return encoder.to(device)
-    if c.kind == "none":
-        return UniformConcepts(int(c.n_concepts)).to(device)
-    parts = {k: OmegaConf.to_container(cfg[k], resolve=True) for k in ("data", "concepts")}
-    path = cache_path(cache_dir, "concepts", parts, cfg.seed, avoiding_xml()) / "encoder.pt"
-    if path.exists():
-        return load_checkpoint(path, map_location=device)[0].eval().requires_grad_(False)
-    common = dict(n_obs_steps=cfg.data.n_obs_steps, n_concepts=int(c.n_concepts), steps=int(c.steps),
-                  lr=float(c.lr), d_model=int(c.d_model), device=device, progress=progress)
-    if c.kind == "autocgp":
-        encoder = train_autocgp(dataset, buffer, horizon=cfg.data.horizon, goal_offset=int(c.goal_offset), **common)
-    else:
-        encoder = train_himacon(dataset, buffer, horizons=tuple(c.horizons), modalities=tuple(c.modalities),
-                                d_concept=int(c.d_concept), coherence=float(c.coherence), seed=int(cfg.seed), **common)
-    save_checkpoint(path, encoder, c.kind, parts)
-    return encoder
+        cfg, c = self.cfg, self.cfg.concepts
+        if c.kind not in CONCEPT_KINDS:
+            raise ValueError(f"concepts.kind='{c.kind}': must be one of {CONCEPT_KINDS}")
+        if c.kind == "oracle":
+            encoder = self.task.oracle_concepts()
+            if encoder is None:
+                raise ValueError(f"concepts.kind=oracle: task '{self.task.name}' has no oracle phases")
+            if int(c.n_concepts) != encoder.n_concepts:
+                raise ValueError(f"concepts.n_concepts={c.n_concepts}: the oracle of task '{self.task.name}' "
+                                 f"has {encoder.n_concepts} phases")
+            self.fingerprints["concepts"] = f"oracle-{self.task.name}-{encoder.n_concepts}"
+            return encoder.to(self.device)
+        if c.kind == "none":
+            self.fingerprints["concepts"] = f"none-{int(c.n_concepts)}"
+            return UniformConcepts(int(c.n_concepts)).to(self.device)
+        dataset = self.demos()
+        key = {"data": container(cfg.data), "concepts": container(c), "seed": int(cfg.seed)}
 
+        def build(path: Path) -> None:
+            seed_everything(int(cfg.seed))
+            common = dict(n_obs_steps=int(cfg.data.n_obs_steps), n_concepts=int(c.n_concepts), steps=int(c.steps),
+                          lr=float(c.lr), d_model=int(c.d_model), device=self.device, progress=self.progress,
+                          logger=self.logger)
+            buffer = self.replay_buffer()
+            if c.kind == "autocgp":
+                encoder = train_autocgp(dataset, buffer, horizon=int(cfg.data.horizon),
+                                        goal_offset=int(c.goal_offset), **common)
+            else:
+                encoder = train_himacon(dataset, buffer, horizons=tuple(c.horizons), modalities=tuple(c.modalities),
+                                        d_concept=int(c.d_concept), coherence=float(c.coherence),
+                                        seed=int(cfg.seed), **common)
+            save_checkpoint(path / "encoder.pt", encoder, kind=c.kind, config=key)
 
-def summarise(per_seed: list[dict], keys=("success_rate", "task_entropy")) -> dict:
-    out = {}
-    for key in keys:
-        values = np.array([m[key] for m in per_seed], dtype=float)
-        out[key] = float(values.mean())
-        out[f"{key}_std"] = float(values.std())
-    return out
+        art = self._record(cached(self.cache_dir, "concepts", config=key, build=build,
+                                  upstream={"demos": self.fingerprints["demos"]}))
+        return load_checkpoint(art.path / "encoder.pt", map_location=self.device)[0].eval().requires_grad_(False)
 
+    # CoRDE
+    def corde_policy(self, teacher, encoder):
+        """An undistilled CoRDE policy for ``cfg.distill`` on ``teacher``'s trunk (seeded by the distill seed)."""
+        from corde_rl.modules.concept_prior import ConceptPriorNet
+        from corde_rl.nets.lora_experts import LoRAExperts
+        from corde_rl.nets.router import RouterNet
+        from corde_rl.policies.corde import CoRDEPolicy
 
-def evaluate_over_seeds(policy: DiffusionPolicy, eval_cfg, device, nfe: int | None = None,
-                        sampler: str | None = None):
-    """Evaluates on every seed in ``eval_cfg.seeds``; returns (summary, per-seed metrics, results)."""
-    nfe = int(nfe or eval_cfg.nfe)
-    sampler = sampler or eval_cfg.sampler
-    warm = eval_cfg.get("warm_start")
-    fresh = eval_cfg.get("fresh_start")
-    n_action_steps = int(eval_cfg.get("n_action_steps") or policy.n_action_steps)
-    if not 1 <= n_action_steps <= policy.horizon:
-        raise ValueError(f"eval.n_action_steps must be in [1, horizon={policy.horizon}], got {n_action_steps}")
-    policy = policy.to(device).eval()
-    per_seed, results = [], []
-    for seed in tqdm(list(eval_cfg.seeds), desc=f"eval nfe={nfe}", mininterval=2.0):
-        generator = torch.Generator(device=device).manual_seed(int(seed))
-        predict = lambda obs, plan: policy.sample_chunk(  # noqa: E731
-            obs.to(device), nfe=nfe, sampler=sampler, generator=generator, warm_chunk=plan, warm_start=warm,
-            fresh_start=fresh)
-        res = evaluate_avoiding(predict, policy.n_obs_steps, n_action_steps, policy.horizon,
-                                policy.action_dim, n_episodes=int(eval_cfg.n_episodes), seed=int(seed),
-                                warm_start=warm is not None, device=device)
-        per_seed.append(res.metrics() | {"seed": int(seed)})
-        results.append(res)
-    summary = summarise(per_seed) | {"nfe": nfe, "sampler": sampler, "warm_start": warm, "fresh_start": fresh,
-                                     "n_action_steps": n_action_steps, "n_episodes": int(eval_cfg.n_episodes),
-                                     "seeds": [int(s) for s in eval_cfg.seeds],
-                                     "clipped_actions": int(sum(m["clipped_actions"] for m in per_seed))}
-    return summary, per_seed, results
+        d = self.cfg.distill
+        seed = distill_seed(self.cfg)
+        seed_everything(seed)  # LoRA A, the router and the batches: the distillation's own seed
+        prior = ConceptPriorNet(encoder, n_concepts=int(self.cfg.concepts.n_concepts), n_experts=int(d.n_experts),
+                                mapping_init=str(d.mapping_init), init_noise=float(d.mapping_init_noise),
+                                generator=torch.Generator().manual_seed(seed), init_peak=float(d.mapping_init_peak))
+        experts = LoRAExperts(teacher.denoiser, n_experts=int(d.n_experts), rank=int(d.rank), alpha=float(d.alpha),
+                              lora_mlp=bool(d.lora_mlp), init_b_std=float(d.init_b_std))
+        router = RouterNet(obs_dim=teacher.obs_dim, n_obs_steps=teacher.n_obs_steps, n_experts=int(d.n_experts),
+                           hidden=int(d.router_hidden))
+        return CoRDEPolicy(teacher=teacher, experts=experts, concept_prior=prior, router=router, beta=float(d.beta),
+                           top_k=int(d.top_k), merged=int(d.top_k) == 1).to(self.device)
+
+    def corde_pipeline(self, policy):
+        from corde_rl.modules.pipeline import make_corde_pipeline
+
+        d = self.cfg.distill
+        return make_corde_pipeline(policy, lambda_max=float(d.lambda_max), lambda_mode=str(d.lambda_mode),
+                                   evidence_temperature=float(d.evidence_temperature),
+                                   relative_evidence=bool(d.relative_evidence), target_steps=int(d.target_steps),
+                                   fresh_start=float(d.fresh_start), fresh_fraction=float(d.fresh_fraction))
+
+    def corde(self, teacher=None, encoder=None, retrain: bool = False):
+        """CoRDE distilled with ``cfg.distill`` (inference-only settings excluded from its key)."""
+        from corde_rl.modules.mapping_step import MappingUpdate
+        from corde_rl.objectives.corde import CoRDELoss
+        from corde_rl.training.corde import train_corde
+
+        teacher = self.teacher() if teacher is None else teacher
+        encoder = self.concept_encoder() if encoder is None else encoder
+        d = self.cfg.distill
+        key = {k: v for k, v in container(d).items() if k not in CORDE_INFERENCE_KEYS} | {
+            "seed": distill_seed(self.cfg), "n_concepts": int(self.cfg.concepts.n_concepts)}
+
+        def build(path: Path) -> None:
+            policy = self.corde_policy(teacher, encoder)
+            loss = CoRDELoss(float(d.data_weight), str(d.loss_weighting), teacher.schedule, str(d.router_target))
+            hook = MappingUpdate(policy.prior, alpha=float(d.mapping_alpha), eta=float(d.mapping_eta),
+                                 warmup=int(d.mapping_warmup))
+            train_corde(self.corde_pipeline(policy), loss, policy=policy, buffer=self.replay_buffer(int(d.batch_size)),
+                        steps=int(d.steps), lr_experts=float(d.lr_experts), lr_router=float(d.lr_router),
+                        cosine_lr=bool(d.cosine_lr), hooks=[hook], logger=self.logger, device=self.device,
+                        progress=self.progress)
+            save_checkpoint(path / "corde.pt", policy, kind="corde", config=key, extra={"eval": self.corde_sampling()})
+
+        upstream = {"teacher": self.fingerprints["teacher"], "concepts": self.fingerprints["concepts"]}
+        art = self._record(cached(self.cache_dir, "corde", config=key, build=build, rebuild=retrain,
+                                  upstream=upstream))
+        self.corde_path = art.path / "corde.pt"
+        cached_policy = load_checkpoint(self.corde_path, map_location=self.device)[0]
+        policy = self.corde_policy(teacher, encoder)  # this run's beta / top_k, checked like any new policy
+        policy.load_state_dict(cached_policy.state_dict())
+        return policy.eval()
+
+    def corde_sampling(self) -> dict:
+        """CoRDE's own inference settings from ``cfg.distill`` (what a corde.pt carries in ``extra.eval``)."""
+        e = self.cfg.distill.eval
+        return {"nfe": int(e.nfe), "sampler": str(e.sampler), "fresh_start": float(self.cfg.distill.fresh_start),
+                "warm_start": e.get("warm_start"), "n_action_steps": e.get("n_action_steps")}
+
+    # VDD
+    def vdd(self, teacher=None, retrain: bool = False):
+        """VDD distilled from the teacher with ``cfg.vdd`` (``vdd.gate`` is inference-only)."""
+        from corde_rl.policies.vdd import VDDPolicy
+        from corde_rl.training.vdd import train_vdd
+
+        teacher = self.teacher() if teacher is None else teacher
+        v = self.cfg.vdd
+        key = {k: x for k, x in container(v).items() if k not in ("gate", "seed")} | {"seed": distill_seed(self.cfg, "vdd")}
+
+        def build(path: Path) -> None:
+            seed_everything(key["seed"])
+            policy = VDDPolicy.from_teacher(teacher, str(v.gate), **container(v.net)).to(self.device)
+            train_vdd(policy, teacher, buffer=self.replay_buffer(int(v.batch_size)), steps=int(v.steps), lr=float(v.lr),
+                      lr_gate=float(v.lr_gate), expert_steps=int(v.expert_steps), t_range=tuple(v.t_range),
+                      n_samples=int(v.n_samples), cosine_lr=bool(v.cosine_lr), logger=self.logger,
+                      device=self.device, progress=self.progress)
+            save_checkpoint(path / "vdd.pt", policy, kind="vdd", config=key)
+
+        art = self._record(cached(self.cache_dir, "vdd", config=key, build=build, rebuild=retrain,
+                                  upstream={"teacher": self.fingerprints["teacher"]}))
+        self.vdd_path = art.path / "vdd.pt"
+        policy = load_checkpoint(self.vdd_path, map_location=self.device)[0]
+        policy.gate = str(v.gate)
+        return policy.eval()
+
+    # evaluation
+    def eval_sampling(self, overrides: dict | None = None) -> dict:
+        """The teacher's sampling from ``cfg.eval`` (``overrides``: e.g. ``corde_sampling()``, non-null keys win)."""
+        e = self.cfg.eval
+        out = {"nfe": e.nfe, "sampler": str(e.sampler), "warm_start": e.get("warm_start"),
+               "fresh_start": e.get("fresh_start"), "n_action_steps": e.get("n_action_steps")}
+        return out | {k: v for k, v in (overrides or {}).items() if v is not None}
+
+    def evaluate(self, policy, sampling: dict | None = None):
+        """``policy`` on every seed of ``cfg.eval``: (summary, per-seed metrics, results)."""
+        e = self.cfg.eval
+        sampling = self.eval_sampling() if sampling is None else sampling
+        return evaluate_over_seeds(policy, self.task, seeds=list(e.seeds), n_episodes=int(e.n_episodes),
+                                   device=self.device, progress=self.progress, **sampling)

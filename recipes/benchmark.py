@@ -1,6 +1,6 @@
 """Benchmarks, each part timed in one process (medians over repeats).
 
-`python recipes/benchmark.py` (part=table): every method x seed on Avoiding as resumable cells
+`python recipes/benchmark.py` (part=table): every method x seed on the task as resumable cells
 (each finished cell cached; a rerun fills only what is missing), then docs/results.md.
 `python recipes/benchmark.py part=latency`: one action chunk (noise to clean chunk) at each NFE and
 batch size for the teacher, CoRDE and VDD in this one process, with success and entropy at each
@@ -15,13 +15,12 @@ from pathlib import Path
 
 import hydra
 import torch
-from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from corde_envs.avoiding import AvoidingTask
 from corde_rl.benchmark.cells import make_cells, read_cell, run_missing
 from corde_rl.benchmark.report import write_report
-from corde_rl.builders import evaluate_over_seeds, make_teacher, resolve_device
+from corde_rl.builders import Builder, make_task, start_run
+from corde_rl.evaluation.seeds import SAMPLING_KEYS, evaluate_over_seeds
 from corde_rl.nets.lora_experts import LoRAExperts
 from corde_rl.utils.cache import config_hash
 from corde_rl.utils.checkpoint import load_checkpoint
@@ -68,13 +67,15 @@ def table_part(cfg: DictConfig, device) -> dict:
     if unknown:
         raise ValueError(f"table.only names unknown methods {sorted(unknown)}; known: {sorted(t.methods)}")
     todo = [c for c in cells if not t.only or c.method in t.only]
-    run_missing(todo, cells_dir(cfg), ROOT, Path(cfg.cache_dir), int(t.jobs), bool(cfg.progress), t.max_cells)
+    run_missing(todo, cells_dir(cfg), root=ROOT, cache_dir=Path(cfg.cache_dir), jobs=int(t.jobs),
+                progress=bool(cfg.progress), max_cells=t.max_cells)
     results = {c: m for c in cells if (m := read_cell(c, cells_dir(cfg))) is not None}
     record = Path(cfg.cache_dir) / LATENCY_RECORD
     latency = json.loads(record.read_text()) if record.exists() else None
     first = {c.method: c.directory(cells_dir(cfg)) for c in cells if c.seed == t.seeds[0] and c in results}
-    report = write_report(results, list(t.seeds), latency, Path(t.report), Path(t.figures),
-                          "python recipes/benchmark.py", first, Path(t.analysis) if t.get("analysis") else None)
+    report = write_report(make_task(cfg), results, seeds=list(t.seeds), latency=latency, report=Path(t.report),
+                          figures=Path(t.figures), command="python recipes/benchmark.py", cell_dirs=first,
+                          analysis=Path(t.analysis) if t.get("analysis") else None)
     print(f"{len(results)}/{len(cells)} cells finished; report: {report}")
     print(report.read_text().split("## Inference latency")[0])
     return {"part": "table", "finished": len(results), "cells": len(cells), "report": str(report)}
@@ -84,7 +85,7 @@ def load_teacher(cfg: DictConfig, device):
     if cfg.checkpoint:
         policy, _ = load_checkpoint(cfg.checkpoint, map_location=device)
     else:
-        policy = make_teacher(cfg, AvoidingTask.obs_dim, AvoidingTask.action_dim).to(device)
+        policy = Builder(cfg, device=device).make_teacher().to(device)
     return policy.eval()
 
 
@@ -94,14 +95,16 @@ def time_policy(name: str, policy, cfg: DictConfig, device, nfes, eval_cfg, samp
     for nfe in nfes:
         row = {"nfe": int(nfe)}
         for batch in cfg.latency.batch_sizes:
-            obs = torch.randn(int(batch), policy.n_obs_steps, AvoidingTask.obs_dim, device=device)
+            obs = torch.randn(int(batch), policy.n_obs_steps, policy.obs_dim, device=device)
             ms = statistics.median(median_ms(lambda: policy.sample_chunk(obs, nfe=int(nfe), **sample_kwargs),
                                              cfg.latency.repeats, cfg.latency.warmup, device)
                                    for _ in range(int(cfg.latency.rounds)))  # a burst of load hits one round
             metrics[f"latency_ms_{name}_nfe{nfe}_b{batch}"] = row[f"b{batch}"] = ms
         metrics[f"latency_ms_{name}_nfe{nfe}"] = row[f"b{cfg.latency.batch_sizes[0]}"]
         if cfg.latency.quality and eval_cfg is not None:
-            summary, _, _ = evaluate_over_seeds(policy, eval_cfg, device, nfe=int(nfe))
+            sampling = {k: eval_cfg.get(k) for k in SAMPLING_KEYS} | {"nfe": int(nfe)}
+            summary, _, _ = evaluate_over_seeds(policy, make_task(cfg), seeds=list(eval_cfg.seeds),
+                                                n_episodes=int(eval_cfg.n_episodes), device=device, **sampling)
             for key in ("success_rate", "success_rate_std", "task_entropy", "task_entropy_std"):
                 metrics[f"{name}_nfe{nfe}_{key}"] = row[key] = summary[key]
         rows.append(row)
@@ -155,7 +158,7 @@ def experts_part(cfg: DictConfig, device) -> dict:
     """Expert-ensemble speed: batched vs looped K experts, merged top-1 vs the teacher's forward."""
     teacher = load_teacher(cfg, device)
     b = cfg.experts_bench
-    experts = LoRAExperts(teacher.denoiser, int(b.n_experts), int(b.rank), lora_mlp=bool(b.lora_mlp),
+    experts = LoRAExperts(teacher.denoiser, n_experts=int(b.n_experts), rank=int(b.rank), lora_mlp=bool(b.lora_mlp),
                           init_b_std=0.02).to(device).eval()
     k = experts.n_experts
     rounds = int(b.rounds)
@@ -193,9 +196,9 @@ def experts_part(cfg: DictConfig, device) -> dict:
 def main(cfg: DictConfig) -> dict:
     if cfg.part not in PARTS:
         raise ValueError(f"part must be one of {PARTS}, got '{cfg.part}'")
-    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    run_dir, device, _ = start_run(cfg, "benchmark")
     part = {"table": table_part, "latency": latency_part, "experts": experts_part}[cfg.part]
-    metrics = part(cfg, resolve_device(cfg.device))
+    metrics = part(cfg, device)
     (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     print(f"run directory: {run_dir}")
     return metrics

@@ -1,4 +1,8 @@
-"""CoRDE distillation on Avoiding: `python recipes/distill_corde.py` (budget=smoke: under a minute)."""
+"""CoRDE distillation: `python recipes/distill_corde.py` (Avoiding; budget=smoke: under a minute; task=reach).
+
+Demos -> teacher -> concept encoder -> CoRDE (each cached by its fingerprint) -> CoRDE and the
+teacher evaluated on the same seeds; corde.pt, metrics.json and the routing pictures in the run dir.
+"""
 import json
 from pathlib import Path
 
@@ -6,16 +10,13 @@ import hydra
 import numpy as np
 import torch
 from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from corde_envs.avoiding.demonstrator import phase_of_y
-from corde_rl.builders import (corde_pipeline, corde_sampling, distill_seed, evaluate_over_seeds, get_concept_encoder,
-                               get_corde, get_demos, get_teacher, make_replay_buffer, start_run)
-from corde_rl.metrics.expert_usage import plot_usage_along_field, rollout_experts, stage_alignment
+from corde_rl.builders import Builder, distill_seed, start_run
+from corde_rl.metrics.expert_usage import plot_usage_along_progress, rollout_experts, stage_alignment
 from corde_rl.metrics.plots import plot_labels_on_paths, plot_mapping
-from corde_rl.metrics.rollouts import save_rollouts
+from corde_rl.evaluation.pictures import rollout_paths, save_rollout_artefacts
 from corde_rl.metrics.routing import routing_diagnostics
-from corde_rl.policies.corde import CoRDEPolicy
 from corde_rl.utils.checkpoint import copy_checkpoint
 from corde_rl.utils.timing import median_ms
 
@@ -24,67 +25,71 @@ def count(params) -> int:
     return sum(p.numel() for p in params)
 
 
-def rollout_report(policy: CoRDEPolicy, result, run_dir: Path, device) -> dict:
+def rollout_report(policy, task, result, run_dir: Path, device) -> dict:
     """The active expert at every step of the first seed's rollouts: pictures and stage alignment."""
     experts = rollout_experts(policy.route, result, device)
     k = policy.experts.n_experts
     steps = np.concatenate(experts)
-    plot_labels_on_paths(np.concatenate([p[: len(e)] for e, p in zip(experts, result.paths)]), steps,
-                         run_dir / "rollouts_by_expert.png", "CoRDE rollouts, coloured by the active expert", "expert")
-    plot_usage_along_field(experts, result.paths, k, run_dir / "expert_usage.png")
+    states = [result.states(i)[: len(e)] for i, e in enumerate(experts)]
+    paths = rollout_paths(task, result)
+    if paths is not None:
+        plot_labels_on_paths(task, np.concatenate([p[: len(e)] for e, p in zip(experts, paths)]), labels=steps,
+                             n_labels=k, path=run_dir / "rollouts_by_expert.png",
+                             title="CoRDE rollouts, coloured by the active expert", legend="expert")
+    plot_usage_along_progress(experts, [task.progress(s) for s in states], n_experts=k,
+                              path=run_dir / "expert_usage.png", label=task.progress_label)
     usage = np.bincount(steps, minlength=k) / len(steps)
-    return {"stage_nmi": stage_alignment(experts, result.paths, phase_of_y), "usage": usage.tolist(),
-            "usage_min": float(usage.min()), "ppl": float(np.exp(-(usage * np.log(np.maximum(usage, 1e-12))).sum()))}
+    report = {"usage": usage.tolist(), "usage_min": float(usage.min()),
+              "ppl": float(np.exp(-(usage * np.log(np.maximum(usage, 1e-12))).sum()))}
+    if task.phase(states[0]) is not None:
+        report["stage_nmi"] = stage_alignment(experts, [task.phase(s) for s in states])
+    return report
 
 
 @hydra.main(config_path="config", config_name="distill_corde", version_base="1.3")
 def main(cfg: DictConfig) -> dict:
     run_dir, device, logger = start_run(cfg, "distill_corde")
-    d = cfg.distill
-
-    dataset, _ = get_demos(cfg.data, cfg.cache_dir, cfg.progress)
-    teacher, _, _ = get_teacher(cfg, dataset, cfg.cache_dir, device, None, cfg.progress, cfg.retrain)
-    teacher = teacher.to(device).eval().requires_grad_(False)
-    buffer = make_replay_buffer(dataset, cfg.data.n_obs_steps, cfg.data.horizon, int(d.batch_size))
-    encoder = get_concept_encoder(cfg, dataset, buffer, cfg.cache_dir, device, cfg.progress)
-
-    policy, corde_path, _ = get_corde(cfg, teacher, encoder, buffer, cfg.cache_dir, device, logger, cfg.progress,
-                                      bool(cfg.retrain_corde))
-    copy_checkpoint(corde_path, run_dir / "corde.pt", {"eval": corde_sampling(d)})  # this run's sampling
-    experts, router, prior = policy.experts, policy.router, policy.prior
+    b = Builder(cfg, device=device, logger=logger)
+    dataset = b.demos()
+    teacher = b.teacher(retrain=bool(cfg.retrain))
+    encoder = b.concept_encoder()
+    policy = b.corde(teacher, encoder, retrain=bool(cfg.retrain_corde))
+    sampling = b.corde_sampling()
+    copy_checkpoint(b.corde_path, run_dir / "corde.pt", {"eval": sampling})  # this run's sampling
     with torch.no_grad():
-        td = corde_pipeline(d, teacher, policy)(buffer.sample(4096).to(device))
+        td = b.corde_pipeline(policy)(b.replay_buffer(4096).sample().to(device))
     routing = routing_diagnostics(td["router_probs"], td["responsibility"])
-    plot_mapping(prior.mapping.cpu(), run_dir / "p_ce.png")
-    corde_eval = OmegaConf.merge(cfg.eval, {k: v for k, v in corde_sampling(d).items() if v is not None})
-    summary, per_seed, results = evaluate_over_seeds(policy, corde_eval, device)
-    save_rollouts(results[0], run_dir / "rollouts.npz")
-    rollout = rollout_report(policy, results[0], run_dir, device)
-    sweep = {int(n): evaluate_over_seeds(policy, corde_eval, device, nfe=int(n))[0] for n in d.eval.nfe_sweep}
-    teacher_summary = evaluate_over_seeds(teacher, cfg.eval, device)[0] if cfg.eval_teacher else {}
-    obs = torch.randn(1, teacher.n_obs_steps, teacher.obs_dim, device=device) * 0.01 + dataset["observation"][0].to(device)
+    plot_mapping(policy.prior.mapping.cpu(), run_dir / "p_ce.png")
+    corde_sampling = b.eval_sampling(sampling)
+    summary, per_seed, results = b.evaluate(policy, corde_sampling)
+    save_rollout_artefacts(b.task, results[0], run_dir=run_dir,
+                           title=f"CoRDE: success {per_seed[0]['success_rate']:.2f}", plot=False)
+    rollout = rollout_report(policy, b.task, results[0], run_dir, device)
+    sweep = {int(n): b.evaluate(policy, corde_sampling | {"nfe": int(n)})[0] for n in cfg.distill.eval.nfe_sweep}
+    teacher_summary = b.evaluate(teacher)[0] if cfg.eval_teacher else {}
+    obs = dataset["observation"][: teacher.n_obs_steps].unsqueeze(0).to(device)
     method = HydraConfig.get().runtime.choices.get("distill", "corde")
-    metrics = {"method": method, "task": cfg.env.name, "seed": cfg.seed, "distill_seed": distill_seed(cfg)} | summary | {
+    metrics = {"method": method, "task": b.task.name, "seed": cfg.seed, "distill_seed": distill_seed(cfg)} | summary | {
         "h_route": routing["h_route"], "h_post": routing["h_post"], "ppl": routing["ppl"],
-        "usage_min": routing["usage_min"], "params_experts": count(experts.lora_parameters()),
-        "params_router": count(router.parameters()), "params_trunk": count(teacher.parameters()),
-        "latency_ms_nfe1": median_ms(lambda: policy.sample_chunk(obs, nfe=1, fresh_start=d.fresh_start), 20, 3, device),
-        "nfe_sweep": sweep, "rollout_routing": rollout,
+        "usage_min": routing["usage_min"], "params_experts": count(policy.experts.lora_parameters()),
+        "params_router": count(policy.router.parameters()), "params_trunk": count(teacher.parameters()),
+        "latency_ms_nfe1": median_ms(lambda: policy.sample_chunk(obs, nfe=1, fresh_start=sampling["fresh_start"]),
+                                     20, 3, device),
+        "nfe_sweep": sweep, "rollout_routing": rollout, "fingerprints": b.fingerprints,
         "per_seed": per_seed} | {f"teacher_{k}": v for k, v in teacher_summary.items()}
     metrics["experts_over_trunk"] = metrics["params_experts"] / metrics["params_trunk"]
     metrics["params_trainable"] = metrics["params_experts"] + metrics["params_router"]
-    metrics["params_total"] = metrics["params_trainable"] + metrics["params_trunk"] + count(prior.encoder.parameters())
+    metrics["params_total"] = metrics["params_trainable"] + metrics["params_trunk"] + count(encoder.parameters())
     (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     print(f"{'':10s}{'success':>18s}{'task entropy':>18s}")
     for name, m in (("teacher", teacher_summary), (method, summary)):
-        if not m:
-            continue
-        print(f"{name:10s}{m['success_rate']:>11.3f} ± {m['success_rate_std']:.3f}"
-              f"{m['task_entropy']:>11.3f} ± {m['task_entropy_std']:.3f}")
+        if m:
+            print(f"{name:10s}{m['success_rate']:>11.3f} ± {m['success_rate_std']:.3f}"
+                  f"{m.get('task_entropy', float('nan')):>11.3f} ± {m.get('task_entropy_std', float('nan')):.3f}")
     print(f"H_route {routing['h_route']:.3f}  H_post {routing['h_post']:.3f}  PPL {routing['ppl']:.2f}  "
           f"experts/trunk params {metrics['experts_over_trunk']:.3f}")
     print(f"rollouts (seed {per_seed[0]['seed']}): expert usage min {rollout['usage_min']:.3f}, "
-          f"PPL {rollout['ppl']:.2f}, NMI(active expert, phase) {rollout['stage_nmi']:.3f}")
+          f"PPL {rollout['ppl']:.2f}, NMI(active expert, phase) {rollout.get('stage_nmi', float('nan')):.3f}")
     print(f"run directory: {run_dir}")
     return metrics
 

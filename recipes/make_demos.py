@@ -1,28 +1,34 @@
-"""Write the demonstration dataset (TensorDict memmap, cached by config): `python recipes/make_demos.py data.n_demos=960`."""
+"""Write a task's demonstration dataset (TensorDict memmap, cached by config), its stats and a picture.
+
+    python recipes/make_demos.py data.n_demos=960
+    python recipes/make_demos.py task=reach
+"""
 import json
-from pathlib import Path
 
 import hydra
 import numpy as np
-from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from corde_rl.builders import get_demos
+from corde_rl.builders import Builder, start_run
+from corde_rl.evaluation.demos import episode_bounds
 from corde_rl.metrics.plots import plot_rollouts
 
 
 @hydra.main(config_path="config", config_name="make_demos", version_base="1.3")
 def main(cfg: DictConfig) -> dict:
-    run_dir = Path(HydraConfig.get().runtime.output_dir)
-    dataset, stats = get_demos(cfg.data, cfg.cache_dir, cfg.progress)
-    episode = dataset["episode"].numpy()
-    xy = dataset["observation"][:, 2:4].numpy()
-    starts = np.flatnonzero(np.r_[True, episode[1:] != episode[:-1]])
-    paths = np.split(xy, starts[1:])
-    modes = dataset["meta", "mode"].numpy()[starts]
-    plot_rollouts(paths, np.ones(len(paths), dtype=bool), modes, run_dir / "demos.png",
-                  f"{stats['n_demos']} demonstrations, {stats['modes_present']} modes")
-    (run_dir / "metrics.json").write_text(json.dumps(stats, indent=2))
+    run_dir, device, _ = start_run(cfg, "make_demos")
+    b = Builder(cfg, device=device)
+    dataset = b.demos()
+    stats = b.demo_stats
+    starts, ends = episode_bounds(dataset["episode"].numpy())
+    obs = dataset["observation"].numpy()
+    if b.task.trajectory(obs[:1]) is not None:
+        paths = [b.task.trajectory(obs[s:e]) for s, e in zip(starts, ends)]
+        modes = dataset["meta", "mode"].numpy()[starts] if ("meta", "mode") in dataset.keys(True) else None
+        plot_rollouts(b.task, paths, success=np.ones(len(paths), dtype=bool), modes=modes,
+                      path=run_dir / "demos.png",
+                      title=f"{stats['n_demos']} demonstrations, {stats.get('modes_present', '?')} modes")
+    (run_dir / "metrics.json").write_text(json.dumps(stats | {"task": b.task.name}, indent=2))
     print(json.dumps(stats, indent=2))
     return stats
 

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -44,7 +45,10 @@ def test_train_teacher_smoke_writes_checkpoint_metrics_and_plot(teacher_run):
     assert 0.0 <= metrics["success_rate"] <= 1.0
     assert metrics["n_episodes"] == 8 and metrics["demo_modes_present"] == 24
     assert (run_dir / "teacher.pt").exists() and (run_dir / "rollouts.png").stat().st_size > 1000
-    assert list((run_dir / "logs").rglob("*.csv")), "CSV logger wrote nothing"
+    csvs = list((run_dir / "logs").rglob("*.csv"))
+    assert csvs and all(f.read_text().startswith("step,") for f in csvs), "CSV logs without headers"
+    loss = next(f for f in csvs if f.name == "loss_diffusion.csv").read_text().splitlines()
+    assert loss[0] == "step,train/loss_diffusion" and len(loss) > 2
     assert "teacher NFE" in proc.stdout
 
 
@@ -80,23 +84,32 @@ def test_latency_benchmark(teacher_run):
     assert "teacher_nfe8_success_rate" in metrics
 
 
+def lora_parameter_count(d_model: int, n_layers: int, n_experts: int, rank: int) -> int:
+    """Every decoder block has a self- and a cross-attention with LoRA on q, k, v, out (d -> d each)."""
+    return n_layers * 2 * 4 * n_experts * rank * (d_model + d_model)
+
+
 def test_distill_corde_smoke_reuses_cached_demos_and_teacher(teacher_run):
     base, _, _ = teacher_run
     metrics, proc = run_cached("distill_corde", base, "corde")
     for key in ("success_rate", "task_entropy", "h_route", "h_post", "ppl", "params_experts", "params_router",
-                "params_trunk", "latency_ms_nfe1", "teacher_success_rate", "teacher_task_entropy"):
+                "params_trunk", "latency_ms_nfe1", "teacher_success_rate", "teacher_task_entropy", "nfe",
+                "n_action_steps", "warm_start"):
         assert key in metrics, key
-    assert metrics["params_experts"] < metrics["params_trunk"] and 1.0 <= metrics["ppl"] <= 8.0
+    assert metrics["params_experts"] == lora_parameter_count(64, 2, 8, 3)  # the smoke run's K, rank and trunk
+    assert (metrics["nfe"], metrics["n_action_steps"], metrics["warm_start"]) == (1, 1, 0.2)  # distill/corde.yaml
     for picture in ("p_ce.png", "rollouts_by_expert.png", "expert_usage.png"):
         assert (base / "corde" / picture).stat().st_size > 1000, picture
-    assert 0.0 <= metrics["rollout_routing"]["stage_nmi"] <= 1.0
     assert len(list((base / "cache" / "teacher").iterdir())) == 1  # the smoke teacher, trained once
     assert "corde" in proc.stdout
-    # a rerun reuses the distilled experts: same checkpoint bytes, same routing diagnostics
+    # a rerun with another inference setting reuses the distilled experts: identical weights, identical
+    # routing diagnostics (same seed, same batch), and no second CoRDE in the cache
     again, _ = run_cached("distill_corde", base, "corde_again", "distill.beta=0.5")
     assert len(list((base / "cache" / "corde").iterdir())) == 1
-    assert again["h_post"] == pytest.approx(metrics["h_post"], abs=0.05) and again["params_experts"] == metrics[
-        "params_experts"]
+    assert again["h_post"] == metrics["h_post"] and again["fingerprints"] == metrics["fingerprints"]
+    first = torch.load(base / "corde" / "corde.pt", weights_only=False)["state_dict"]
+    second = torch.load(base / "corde_again" / "corde.pt", weights_only=False)["state_dict"]
+    assert first.keys() == second.keys() and all(torch.equal(first[k], second[k]) for k in first)
     # the latency benchmark times teacher and CoRDE in one process, with quality beside each NFE
     out = base / "bench_corde"
     run_recipe("benchmark", "part=latency", f"checkpoint={base / 'teacher' / 'teacher.pt'}",
@@ -112,6 +125,16 @@ def test_distill_corde_smoke_reuses_cached_demos_and_teacher(teacher_run):
         assert got["sampler"] == "ddim" and got["fresh_start"] == 0.8 and got["nfe"] == (2 if extra else 1)
 
 
+def test_a_changed_teacher_config_rebuilds_the_corde_that_depends_on_it(teacher_run):
+    base, _, _ = teacher_run
+    first, _ = run_cached("distill_corde", base, "corde_fp", "eval_teacher=false", "eval.n_episodes=2")
+    other, _ = run_cached("distill_corde", base, "corde_fp_other_teacher", "eval_teacher=false", "eval.n_episodes=2",
+                          "optim.steps=41")
+    assert first["fingerprints"]["teacher"] != other["fingerprints"]["teacher"]
+    assert first["fingerprints"]["corde"] != other["fingerprints"]["corde"]  # keyed by its teacher's fingerprint
+    assert first["fingerprints"]["concepts"] == other["fingerprints"]["concepts"]  # the encoder does not see it
+
+
 def test_experts_benchmark_and_corde_checkpoint_evaluation(teacher_run):
     base, run_dir, _ = teacher_run
     out = base / "bench_experts"
@@ -124,11 +147,12 @@ def test_experts_benchmark_and_corde_checkpoint_evaluation(teacher_run):
 
 def test_train_concepts_reports_nmi_for_each_kind(teacher_run):
     base, _, _ = teacher_run
-    for kind in ("himacon", "oracle"):
+    for kind, nmi in (("oracle", 1.0), ("none", 0.0)):  # the true phases; one uniform concept for every step
         metrics, _ = run_cached("train_concepts", base, f"concepts_{kind}", f"concepts={kind}")
-        assert 0.0 <= metrics["nmi_phase"] <= 1.0 and (base / f"concepts_{kind}" / "concepts.png").exists()
-        if kind == "oracle":
-            assert metrics["nmi_phase"] == pytest.approx(1.0)
+        assert metrics["nmi_phase"] == pytest.approx(nmi, abs=1e-9)
+        assert (base / f"concepts_{kind}" / "concepts.png").exists()
+    metrics, _ = run_cached("train_concepts", base, "concepts_himacon", "concepts=himacon")
+    assert metrics["concepts_used"] >= 1 and len(metrics["usage"]) == 8
 
 
 def test_wandb_logger_offline(tmp_path):
@@ -172,3 +196,45 @@ def test_distill_vdd_smoke_writes_metrics_and_a_reusable_checkpoint(teacher_run)
     first, second = (base / "vdd_run" / "vdd.pt").read_bytes(), (base / "vdd_rerun" / "vdd.pt").read_bytes()
     assert first == second  # the cached model, not a new one
     assert "VDD: success" in proc.stdout
+
+
+@pytest.mark.parametrize("recipe", ["distill_corde", "train_teacher"])
+def test_bad_settings_fail_before_anything_is_built(tmp_path, recipe):
+    for override, needle in (("eval.sampler=ddmi", "eval.sampler=ddmi"), ("eval.nfe=0", "eval.nfe=0"),
+                             ("eval.seeds=[]", "eval.seeds=[]"), ("eval.n_episodes=0", "eval.n_episodes=0")):
+        cmd = [sys.executable, str(ROOT / "recipes" / f"{recipe}.py"), override, f"cache_dir={tmp_path / 'cache'}",
+               f"hydra.run.dir={tmp_path / 'run'}", "budget=smoke"]
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=300)
+        assert proc.returncode != 0 and needle in proc.stderr, (override, proc.stderr[-2000:])
+        assert not (tmp_path / "cache").exists()  # failed before demos or a teacher were made
+
+
+def test_the_second_task_trains_and_evaluates_through_the_same_recipes(tmp_path):
+    """The tiny MuJoCo reach task: one module plus one config file, through the same recipes."""
+    common = ("task=reach", "budget=smoke", f"cache_dir={tmp_path / 'cache'}", "progress=false")
+    run_recipe("train_teacher", *common, "env.max_steps=30", f"hydra.run.dir={tmp_path / 'teacher'}")
+    teacher = json.loads((tmp_path / "teacher" / "metrics.json").read_text())
+    assert teacher["task"] == "reach" and teacher["demo_success_rate"] == 1.0 and teacher["demo_modes_present"] == 2
+    assert teacher["mean_episode_length"] <= 30  # env.max_steps reached the env
+    run_recipe("distill_corde", *common, "env.max_steps=30", "concepts=oracle", "concepts.n_concepts=2",
+               f"hydra.run.dir={tmp_path / 'corde'}")
+    corde = json.loads((tmp_path / "corde" / "metrics.json").read_text())
+    assert corde["task"] == "reach" and corde["n_episodes"] == 8 and corde["mean_episode_length"] <= 30
+    assert corde["fingerprints"]["teacher"] == teacher["fingerprints"]["teacher"]  # the same cached teacher
+    assert corde["rollout_routing"]["stage_nmi"] >= 0 and (tmp_path / "corde" / "rollouts_by_expert.png").exists()
+
+
+@pytest.mark.parametrize("recipe", ["train_teacher", "distill_corde", "distill_vdd", "evaluate", "make_demos",
+                                    "train_concepts", "benchmark"])
+def test_every_recipe_takes_logger_device_budget_and_run_dir(recipe, tmp_path):
+    from hydra import compose, initialize_config_dir
+
+    from corde_rl.config import validate_config
+
+    overrides = ["logger=wandb", "device=cpu", "budget=smoke", f"hydra.run.dir={tmp_path}"]
+    if recipe == "evaluate":
+        overrides.append("checkpoint=x.pt")
+    with initialize_config_dir(config_dir=str(ROOT / "recipes" / "config"), version_base="1.3"):
+        cfg = compose(config_name=recipe, overrides=overrides[:-1], return_hydra_config=False)
+    assert cfg.logger.backend == "wandb" and cfg.device == "cpu" and cfg.eval.n_episodes == 8
+    validate_config(cfg)

@@ -25,7 +25,7 @@ SEED_OVERRIDES = {
 }
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Cell:
     method: str
     recipe: str
@@ -54,7 +54,7 @@ def make_cells(methods: dict, seeds, common: list[str], fingerprint=None) -> lis
                 raise ValueError(f"method '{name}': recipe must be one of {sorted(SEED_OVERRIDES)}, got '{spec['recipe']}'")
             overrides = tuple(common) + tuple(spec.get("overrides") or ())
             key = fingerprint(spec["recipe"], [*overrides, *SEED_OVERRIDES[spec["recipe"]](int(seed))]) if fingerprint else ""
-            cells.append(Cell(name, spec["recipe"], int(seed), overrides, key))
+            cells.append(Cell(method=name, recipe=spec["recipe"], seed=int(seed), overrides=overrides, config_key=key))
     return cells
 
 
@@ -63,7 +63,7 @@ def read_cell(cell: Cell, cells_dir: Path) -> dict | None:
     return json.loads(path.read_text()) if path.exists() else None
 
 
-def run_cell(cell: Cell, cells_dir: Path, root: Path, cache_dir: Path, threads: int | None = None) -> dict:
+def run_cell(cell: Cell, cells_dir: Path, *, root: Path, cache_dir: Path, threads: int | None = None) -> dict:
     """Runs one cell (its stdout / stderr kept in its directory); raises with the log's tail if it fails."""
     run_dir = cell.directory(cells_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -79,7 +79,7 @@ def run_cell(cell: Cell, cells_dir: Path, root: Path, cache_dir: Path, threads: 
     return read_cell(cell, cells_dir)
 
 
-def run_missing(cells: list[Cell], cells_dir: Path, root: Path, cache_dir: Path, jobs: int = 1,
+def run_missing(cells: list[Cell], cells_dir: Path, *, root: Path, cache_dir: Path, jobs: int = 1,
                 progress: bool = True, max_cells: int | None = None) -> dict:
     """Runs the cells without a finished result (at most ``max_cells``), ``jobs`` at a time (each then on
     one thread). Returns {cell: metrics} for every finished cell; a failing cell is reported, not fatal."""
@@ -87,7 +87,8 @@ def run_missing(cells: list[Cell], cells_dir: Path, root: Path, cache_dir: Path,
     threads = 1 if jobs > 1 else None
     failures = []
     with ThreadPoolExecutor(max(jobs, 1)) as pool, tqdm(total=len(missing), desc="cells", disable=not progress) as bar:
-        futures = {pool.submit(run_cell, c, cells_dir, root, cache_dir, threads): c for c in missing}
+        futures = {pool.submit(run_cell, c, cells_dir, root=root, cache_dir=cache_dir, threads=threads): c
+                   for c in missing}
         for future in as_completed(futures):
             try:
                 future.result()

@@ -8,14 +8,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from corde_rl.metrics.plots import draw_field  # noqa: E402
-from corde_rl.metrics.rollouts import load_rollouts  # noqa: E402
+from corde_rl.evaluation.rollouts import load_rollouts  # noqa: E402
 
 LABELS = {"diffusion_policy": "Diffusion Policy (teacher)", "vdd": "VDD", "evidence_only": "Distill-MoE (evidence only)",
           "corde": "CoRDE", "identity_pce": "identity P_CE", "fixed_lambda": "fixed lambda",
           "router_e2e": "router without responsibility supervision", "beta0": "beta = 0 at inference"}
-# the paper's figures (its hardware, human D3IL data; ../shared/REFERENCE.md section 1), never ours
-PAPER_AVOIDING = {"diffusion_policy": (0.62, 0.72), "vdd": (0.93, 0.78), "corde": (0.97, 0.87)}
+# the paper's ablation figures (its hardware and data), never ours; per-task figures: Task.paper_figures
 PAPER_PPL = {"corde": 3.6, "identity_pce": 2.3, "fixed_lambda": 1.4, "evidence_only": 2.9, "router_e2e": 1.1}
 MAIN = ("diffusion_policy", "vdd", "evidence_only", "corde")
 ABLATIONS = ("corde", "identity_pce", "fixed_lambda", "evidence_only", "router_e2e", "beta0")
@@ -58,18 +56,20 @@ def plot_bars(grouped: dict, methods, path: Path) -> Path:
     return path
 
 
-def plot_rollout_grid(rollout_files: dict, path: Path, max_paths: int = 200) -> Path | None:
+def plot_rollout_grid(task, rollout_files: dict, path: Path, max_paths: int = 200) -> Path | None:
     """One panel per method: its first seed's rollouts, successes coloured by mode, failures red."""
     if not rollout_files:
         return None
     n = len(rollout_files)
     fig, axes = plt.subplots(1, n, figsize=(3.2 * n, 4.2), squeeze=False)
-    cmap = plt.get_cmap("tab20", 24)
+    n_modes = task.n_modes or 1
+    cmap = plt.get_cmap("tab20", n_modes)
     for ax, (method, file) in zip(axes[0], rollout_files.items()):
         paths, success, modes = load_rollouts(file)
-        draw_field(ax)
+        task.draw_scene(ax)
+        ax.set_aspect("equal")
         for p, ok, m in list(zip(paths, success, modes))[:max_paths]:
-            ax.plot(p[:, 0], p[:, 1], color=cmap(int(m) % 24) if ok else "red", lw=0.6, alpha=0.6 if ok else 0.8)
+            ax.plot(p[:, 0], p[:, 1], color=cmap(int(m) % n_modes) if ok else "red", lw=0.6, alpha=0.6 if ok else 0.8)
         ax.set_title(f"{label(method)}\nsuccess {np.mean(success):.2f}", fontsize=8)
         ax.set_xlabel("")
         ax.set_ylabel("")
@@ -122,7 +122,7 @@ def latency_section(latency: dict | None) -> list[str]:
     return lines + [""]
 
 
-def write_report(results: dict, seeds, latency: dict | None, report: Path, figures: Path, command: str,
+def write_report(task, results: dict, *, seeds, latency: dict | None, report: Path, figures: Path, command: str,
                  cell_dirs: dict | None = None, analysis: Path | None = None) -> Path:
     """Writes the Markdown report (and its pictures) from whatever cells have finished."""
     grouped = by_method(results)
@@ -135,13 +135,13 @@ def write_report(results: dict, seeds, latency: dict | None, report: Path, figur
              "rollouts; one teacher and "
              "one concept encoder, seed 0, for every method; identical data, trunk, K = 8, LoRA settings and "
              "step budgets). Rerun the command to fill missing cells; finished ones are cached under "
-             "`cache/benchmark/cells` and reused. The paper's figures (its hardware and human D3IL data, "
-             "../shared/REFERENCE.md section 1) stand in their own columns: they are not ours.", "",
-             "## Avoiding: success and task entropy", "",
+             "`cache/benchmark/cells` and reused. The paper's figures (its hardware and human data, "
+             "as printed in the paper) stand in their own columns: they are not ours.", "",
+             f"## {task.title}: success and task entropy", "",
              "| method | success | task entropy | seeds | paper success | paper entropy |", "|---|---|---|---|---|---|"]
     for m in MAIN:
         rows = grouped.get(m, [])
-        paper = PAPER_AVOIDING.get(m)
+        paper = task.paper_figures.get(m)
         lines.append(f"| {label(m)} | {fmt(mean_std(rows, 'success_rate'))} | {fmt(mean_std(rows, 'task_entropy'))} | "
                      f"{len(rows)}/{n_seeds} | {paper[0] if paper else '—'} | {paper[1] if paper else '—'} |")
     lines += [""] + comparisons(grouped)
@@ -169,7 +169,7 @@ def write_report(results: dict, seeds, latency: dict | None, report: Path, figur
             lines.append(f"| {label(m)} | {trainable:,} | {total:,} |")
     rollout_files = {m: Path(d) / "rollouts.npz" for m, d in (cell_dirs or {}).items()
                      if (Path(d) / "rollouts.npz").exists()}
-    grid = plot_rollout_grid(rollout_files, figures / "benchmark_rollouts.png")
+    grid = plot_rollout_grid(task, rollout_files, figures / "benchmark_rollouts.png")
     if grid is not None:
         lines += ["", "## Rollouts per method (first seed)", "", f"![rollouts per method]({grid.name})"]
     if analysis is not None and Path(analysis).exists():  # hand-written reading of the tables, kept beside them

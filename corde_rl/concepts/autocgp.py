@@ -12,12 +12,15 @@ import torch.nn.functional as F
 from torch import nn
 
 from corde_rl.concepts.history import HistoryTransformer
+from corde_rl.utils.registry import register_kind
 
 
+@register_kind("autocgp")
 class AutoCGPEncoder(HistoryTransformer):
-    def __init__(self, obs_dim: int, n_obs_steps: int, n_concepts: int = 8, d_model: int = 64,
+    def __init__(self, *, obs_dim: int, n_obs_steps: int, n_concepts: int = 8, d_model: int = 64,
                  n_layers: int = 2, n_heads: int = 4, tau: float = 0.1, codebook_decay: float = 0.99):
-        super().__init__(obs_dim, n_obs_steps, n_concepts, tau, d_model, n_layers, n_heads)
+        super().__init__(obs_dim=obs_dim, n_obs_steps=n_obs_steps, n_concepts=n_concepts, tau=tau, d_model=d_model,
+                         n_layers=n_layers, n_heads=n_heads)
         self.hparams = dict(obs_dim=obs_dim, n_obs_steps=n_obs_steps, n_concepts=n_concepts, d_model=d_model,
                             n_layers=n_layers, n_heads=n_heads, tau=tau, codebook_decay=codebook_decay)
         self.codebook_decay = codebook_decay
@@ -43,7 +46,7 @@ class AutoCGPEncoder(HistoryTransformer):
 class AutoCGPLoss(nn.Module):
     """Action prediction + sub-goal prediction + state reconstruction from the soft code, + balance."""
 
-    def __init__(self, encoder: AutoCGPEncoder, action_dim: int, horizon: int, obs_dim: int,
+    def __init__(self, encoder: AutoCGPEncoder, *, action_dim: int, horizon: int, obs_dim: int,
                  balance_weight: float = 1.0, hidden: int = 128):
         super().__init__()
         self.encoder = encoder

@@ -14,12 +14,15 @@ import torch.nn.functional as F
 from torch import nn
 
 from corde_rl.concepts.history import HistoryTransformer
+from corde_rl.utils.registry import register_kind
 
 
+@register_kind("himacon")
 class HiMaConEncoder(HistoryTransformer):
-    def __init__(self, obs_dim: int, n_obs_steps: int, n_concepts: int = 8, d_model: int = 64,
+    def __init__(self, *, obs_dim: int, n_obs_steps: int, n_concepts: int = 8, d_model: int = 64,
                  n_layers: int = 2, n_heads: int = 4, d_concept: int = 16, tau: float = 0.1):
-        super().__init__(obs_dim, n_obs_steps, n_concepts, tau, d_model, n_layers, n_heads)
+        super().__init__(obs_dim=obs_dim, n_obs_steps=n_obs_steps, n_concepts=n_concepts, tau=tau, d_model=d_model,
+                         n_layers=n_layers, n_heads=n_heads)
         self.hparams = dict(obs_dim=obs_dim, n_obs_steps=n_obs_steps, n_concepts=n_concepts, d_model=d_model,
                             n_layers=n_layers, n_heads=n_heads, d_concept=d_concept, tau=tau)
         self.head = nn.Linear(d_model, d_concept)
@@ -61,7 +64,7 @@ def spherical_kmeans(vectors: torch.Tensor, k: int, iters: int = 50,
 class HiMaConLoss(nn.Module):
     """Cross-modal mask-and-predict + coherent multi-horizon sub-goals + time-step repulsion."""
 
-    def __init__(self, encoder: HiMaConEncoder, obs_dim: int, modalities: tuple[tuple[int, int], ...],
+    def __init__(self, encoder: HiMaConEncoder, *, obs_dim: int, modalities: tuple[tuple[int, int], ...],
                  horizons: tuple[int, ...], coherence: float = 0.5, repulsion_weight: float = 0.1, hidden: int = 128):
         super().__init__()
         covered = sorted(i for lo, hi in modalities for i in range(lo, hi))

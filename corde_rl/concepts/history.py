@@ -10,11 +10,11 @@ class HistoryTransformer(ObservationTransformer):
     Subclasses turn the feature into ``p(c|o)`` over ``n_concepts`` with temperature ``tau``.
     """
 
-    def __init__(self, obs_dim: int, n_obs_steps: int, n_concepts: int, tau: float, d_model: int = 64,
+    def __init__(self, *, obs_dim: int, n_obs_steps: int, n_concepts: int, tau: float, d_model: int = 64,
                  n_layers: int = 2, n_heads: int = 4):
         if n_concepts < 2:
             raise ValueError(f"n_concepts must be >= 2, got {n_concepts}")
-        super().__init__(obs_dim, n_obs_steps, d_model, n_layers, n_heads)
+        super().__init__(obs_dim=obs_dim, n_obs_steps=n_obs_steps, d_model=d_model, n_layers=n_layers, n_heads=n_heads)
         self.n_concepts, self.tau = n_concepts, tau
         self.register_buffer("low", -torch.ones(obs_dim))
         self.register_buffer("high", torch.ones(obs_dim))

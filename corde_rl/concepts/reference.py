@@ -7,8 +7,10 @@ privileged task knowledge: a diagnostic upper reference, never a method.
 """
 import torch
 from torch import nn
+from corde_rl.utils.registry import register_kind
 
 
+@register_kind("oracle")
 class OracleConcepts(nn.Module):
     def __init__(self, boundaries: tuple[float, ...], coordinate: int):
         super().__init__()
@@ -26,6 +28,7 @@ class OracleConcepts(nn.Module):
         return nn.functional.one_hot(self.phase(observation), self.n_concepts).to(observation.dtype)
 
 
+@register_kind("none")
 class UniformConcepts(nn.Module):
     def __init__(self, n_concepts: int):
         super().__init__()

@@ -13,7 +13,7 @@ over tau = 0.1 would leave r̄ uniform).
 import torch
 
 
-def log_evidence(teacher_eps: torch.Tensor, expert_eps: torch.Tensor, router_probs: torch.Tensor,
+def log_evidence(teacher_eps: torch.Tensor, expert_eps: torch.Tensor, *, router_probs: torch.Tensor,
                  temperature: float, relative: bool = False) -> torch.Tensor:
     """[B, ...], [B, K, ...], [B, K] -> normalised log r̄ [B, K]."""
     err = (expert_eps - teacher_eps.unsqueeze(1)).pow(2).flatten(2).mean(-1)

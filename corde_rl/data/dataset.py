@@ -15,19 +15,26 @@ REQUIRED_KEYS = ("observation", "action", "episode", "step")
 
 
 def demos_to_tensordict(demos: list[dict]) -> TensorDict:
-    """Stacks demonstrator outputs (dicts with observation, action, phase, mode) into steps."""
-    lengths = [len(d["action"]) for d in demos]
+    """Stacks demonstrator outputs (dicts with observation, action and the optional labels phase [T],
+    mode) into steps; the labels go under ``meta``."""
+    if not demos:
+        raise ValueError("no demonstrations to stack")
+    lengths = torch.as_tensor([len(d["action"]) for d in demos])
     cat = lambda k, dt: torch.as_tensor(np.concatenate([d[k] for d in demos]), dtype=dt)  # noqa: E731
-    return TensorDict({
+    meta = {}
+    if all("phase" in d for d in demos):
+        meta["phase"] = cat("phase", torch.int64)
+    if all("mode" in d for d in demos):
+        meta["mode"] = torch.repeat_interleave(torch.as_tensor([int(d["mode"]) for d in demos]), lengths)
+    td = TensorDict({
         "observation": cat("observation", torch.float32),
         "action": cat("action", torch.float32),
-        "episode": torch.repeat_interleave(torch.arange(len(demos)), torch.as_tensor(lengths)),
-        "step": torch.cat([torch.arange(n) for n in lengths]),
-        "meta": {
-            "phase": cat("phase", torch.int64),
-            "mode": torch.repeat_interleave(torch.as_tensor([d["mode"] for d in demos]), torch.as_tensor(lengths)),
-        },
-    }, batch_size=[sum(lengths)])
+        "episode": torch.repeat_interleave(torch.arange(len(demos)), lengths),
+        "step": torch.cat([torch.arange(int(n)) for n in lengths]),
+    }, batch_size=[int(lengths.sum())])
+    if meta:
+        td.set("meta", TensorDict(meta, batch_size=td.batch_size))
+    return td
 
 
 def save_dataset(td: TensorDict, path: str | Path) -> None:

@@ -82,7 +82,7 @@ class SplitWindow(Transform):
         return out
 
 
-def make_replay_buffer(dataset: TensorDictBase, n_obs_steps: int, horizon: int, batch_size: int,
+def make_replay_buffer(dataset: TensorDictBase, *, n_obs_steps: int, horizon: int, batch_size: int,
                        scratch_dir: str | None = None, generator=None) -> TensorDictReplayBuffer:
     """Memmap-backed buffer holding ``dataset`` (without its ``meta`` labels)."""
     data = dataset.exclude("meta")

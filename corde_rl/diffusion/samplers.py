@@ -25,7 +25,7 @@ def sampling_timesteps(num_steps: int, nfe: int, start: int | None = None) -> li
 
 
 @torch.no_grad()
-def sample(model: Callable[[torch.Tensor, torch.Tensor], torch.Tensor], schedule: NoiseSchedule,
+def sample(model: Callable[[torch.Tensor, torch.Tensor], torch.Tensor], schedule: NoiseSchedule, *,
            shape: tuple[int, ...], nfe: int, sampler: str = "ancestral", prediction_type: str = "epsilon",
            clip: float | None = 1.0, generator: torch.Generator | None = None,
            device: torch.device | str = "cpu", x_init: torch.Tensor | None = None,
@@ -52,11 +52,11 @@ def sample(model: Callable[[torch.Tensor, torch.Tensor], torch.Tensor], schedule
             x0 = x0.clamp(-clip, clip)
             ab_t = schedule.alpha_bar(t).reshape(-1, *([1] * (x.dim() - 1)))
             eps = (x - ab_t.sqrt() * x0) / (1 - ab_t).clamp_min(1e-12).sqrt()
-        x = ddim_step(schedule, x0, eps, t_now, t_prev, eta, generator)
+        x = ddim_step(schedule, x0, eps=eps, t_now=t_now, t_prev=t_prev, eta=eta, generator=generator)
     return x
 
 
-def ddim_step(schedule: NoiseSchedule, x0: torch.Tensor, eps: torch.Tensor, t_now: int, t_prev: int,
+def ddim_step(schedule: NoiseSchedule, x0: torch.Tensor, *, eps: torch.Tensor, t_now: int, t_prev: int,
               eta: float, generator: torch.Generator | None = None) -> torch.Tensor:
     """One generalised DDIM step from t_now to t_prev (t_prev = -1: the clean sample)."""
     ab_t = schedule.alpha_bar(torch.tensor(t_now)).to(x0)
@@ -70,7 +70,7 @@ def ddim_step(schedule: NoiseSchedule, x0: torch.Tensor, eps: torch.Tensor, t_no
 
 
 @torch.no_grad()
-def ode_endpoint(model: Callable[[torch.Tensor, torch.Tensor], torch.Tensor], schedule: NoiseSchedule,
+def ode_endpoint(model: Callable[[torch.Tensor, torch.Tensor], torch.Tensor], schedule: NoiseSchedule, *,
                  x_t: torch.Tensor, t: torch.Tensor, n_steps: int, prediction_type: str = "epsilon",
                  clip: float | None = 1.0) -> torch.Tensor:
     """Deterministic DDIM (eta = 0) from each row's own step ``t`` [B] down to the clean sample.

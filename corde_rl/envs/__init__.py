@@ -1,4 +1,4 @@
-from corde_rl.envs.avoiding import AvoidingEnv
-from corde_rl.envs.transforms import make_avoiding_env, normalization, observation_history
+"""TorchRL transforms that make any env fit corde_rl's policies (the tasks' own envs live in corde_rl.tasks)."""
+from corde_rl.envs.transforms import normalization, observation_history, policy_env
 
-__all__ = ["AvoidingEnv", "make_avoiding_env", "normalization", "observation_history"]
+__all__ = ["normalization", "observation_history", "policy_env"]

@@ -32,9 +32,7 @@ def normalization(obs_normalizer: Normalizer, action_normalizer: Normalizer,
     )
 
 
-def make_avoiding_env(num_envs: int, n_obs_steps: int, device="cpu", seed: int | None = None, **task_kwargs):
-    """The Avoiding env as policies see it: observation history and an ``is_init`` flag."""
-    from corde_rl.envs.avoiding import AvoidingEnv
-
-    env = AvoidingEnv(num_envs=num_envs, device=device, seed=seed, **task_kwargs)
-    return TransformedEnv(env, Compose(InitTracker(), observation_history(n_obs_steps)))
+def policy_env(env, n_obs_steps: int, key: str = "observation") -> TransformedEnv:
+    """Any env as corde_rl's policies see it: an ``is_init`` flag and the observation history
+    [N, n_obs_steps, D] (append an actor's ``primer()`` too, or let ``evaluate`` do it)."""
+    return TransformedEnv(env, Compose(InitTracker(), observation_history(n_obs_steps, key)))

@@ -10,7 +10,7 @@ from corde_rl.corde.posterior import concept_confidence, structural_prior
 class ConceptPriorNet(nn.Module):
     """``encoder(observation) -> p(c|o) [B, C]`` (frozen); ``mapping`` [C, K] rows on the simplex."""
 
-    def __init__(self, encoder: nn.Module, n_concepts: int, n_experts: int, mapping_init: str = "uniform",
+    def __init__(self, encoder: nn.Module, *, n_concepts: int, n_experts: int, mapping_init: str = "uniform",
                  init_noise: float = 0.0, generator: torch.Generator | None = None, init_peak: float = 0.5):
         super().__init__()
         enc_c = getattr(encoder, "n_concepts", n_concepts)
@@ -28,8 +28,8 @@ class ConceptPriorNet(nn.Module):
                 raise ValueError(f"an identity P_CE needs C == K, got C={n_concepts}, K={n_experts}")
             mapping = torch.eye(n_experts)
         elif mapping_init == "assignment":  # concept c leans on expert perm[c mod K]: breaks the experts' symmetry
-            if not 1.0 / n_experts <= init_peak <= 1.0:
-                raise ValueError(f"init_peak must be in [1/K, 1] = [{1.0 / n_experts:.3f}, 1], got {init_peak}")
+            if n_experts > 1 and not 1.0 / n_experts < init_peak <= 1.0:  # 1/K would be a uniform P_CE
+                raise ValueError(f"init_peak must be in (1/K, 1] = ({1.0 / n_experts:.3f}, 1], got {init_peak}")
             perm = torch.randperm(n_experts, generator=generator)
             chosen = perm[torch.arange(n_concepts) % n_experts]
             rest = (1.0 - init_peak) / max(n_experts - 1, 1)

@@ -4,11 +4,10 @@ from tensordict.nn import TensorDictModule
 from torch import nn
 
 from corde_rl.diffusion import consistent_eps, ode_endpoint
-from corde_rl.policies.diffusion import DiffusionPolicy
 
 
 class _Normalise(nn.Module):
-    def __init__(self, policy: DiffusionPolicy):
+    def __init__(self, policy):
         super().__init__()
         self.policy = policy
 
@@ -20,12 +19,12 @@ class _Normalise(nn.Module):
 class PolicyInputs(TensorDictModule):
     """Raw observation / action chunk -> obs_norm, action_norm with the teacher's normalisers."""
 
-    def __init__(self, policy: DiffusionPolicy, in_keys=("observation", "action"), out_keys=("obs_norm", "action_norm")):
+    def __init__(self, policy, in_keys=("observation", "action"), out_keys=("obs_norm", "action_norm")):
         super().__init__(_Normalise(policy), in_keys=list(in_keys), out_keys=list(out_keys))
 
 
 class _Noising(nn.Module):
-    def __init__(self, policy: DiffusionPolicy, t_range: tuple[int, int] | None = None,
+    def __init__(self, policy, t_range: tuple[int, int] | None = None,
                  fresh_step: int | None = None, fresh_fraction: float = 0.0):
         super().__init__()
         self.schedule = policy.schedule
@@ -55,31 +54,44 @@ class NoisingStep(TensorDictModule):
     """action_norm -> timestep [B], noise, noisy_action (t uniform in ``t_range``; a ``fresh_fraction``
     of the rows instead holds pure noise at ``fresh_step``, the sampler's fresh-plan start)."""
 
-    def __init__(self, policy: DiffusionPolicy, t_range=None, fresh_step: int | None = None,
+    def __init__(self, policy, *, t_range=None, fresh_step: int | None = None,
                  fresh_fraction: float = 0.0, in_keys=("action_norm",), out_keys=("timestep", "noise", "noisy_action")):
         super().__init__(_Noising(policy, t_range, fresh_step, fresh_fraction), in_keys=list(in_keys),
                          out_keys=list(out_keys))
 
 
 class _FrozenTeacher(nn.Module):
-    def __init__(self, policy: DiffusionPolicy, target_steps: int = 1):
+    """Runs the teacher under no_grad in eval mode; the caller's module is held, not registered,
+    so neither its requires_grad flags nor its train/eval mode are changed by this step."""
+
+    def __init__(self, policy, target_steps: int = 1):
         super().__init__()
         if target_steps < 1:
             raise ValueError(f"target_steps must be >= 1, got {target_steps}")
-        self.policy = policy.eval().requires_grad_(False)
+        self._policy = [policy]
         self.target_steps = target_steps
 
-    def train(self, mode: bool = True):
-        return super().train(False)
+    @property
+    def policy(self):
+        return self._policy[0]
+
+    def _predict(self, noisy_action, observation, timestep):
+        policy = self.policy
+        if self.target_steps == 1:
+            return policy(noisy_action, observation, timestep)
+        x0 = ode_endpoint(lambda x, t: policy(x, observation, t), policy.schedule, x_t=noisy_action, t=timestep,
+                          n_steps=self.target_steps, prediction_type=policy.prediction_type,
+                          clip=policy.clip_sample)
+        return consistent_eps(policy.schedule, noisy_action, timestep, x0)
 
     def forward(self, noisy_action, observation, timestep):
-        with torch.no_grad():
-            if self.target_steps == 1:
-                return self.policy(noisy_action, observation, timestep)
-            schedule = self.policy.schedule
-            x0 = ode_endpoint(lambda x, t: self.policy(x, observation, t), schedule, noisy_action, timestep,
-                              self.target_steps, self.policy.prediction_type, self.policy.clip_sample)
-            return consistent_eps(schedule, noisy_action, timestep, x0)
+        was_training = self.policy.training
+        self.policy.eval()
+        try:
+            with torch.no_grad():
+                return self._predict(noisy_action, observation, timestep)
+        finally:
+            self.policy.train(was_training)
 
 
 class TeacherEps(TensorDictModule):
@@ -91,6 +103,6 @@ class TeacherEps(TensorDictModule):
     in one step what the teacher needs n for (trajectory distillation).
     """
 
-    def __init__(self, policy: DiffusionPolicy, target_steps: int = 1,
+    def __init__(self, policy, target_steps: int = 1,
                  in_keys=("noisy_action", "obs_norm", "timestep"), out_keys=("teacher_eps",)):
         super().__init__(_FrozenTeacher(policy, target_steps), in_keys=list(in_keys), out_keys=list(out_keys))

@@ -20,10 +20,10 @@ class _RouterHead(nn.Module):
 
 
 class Router(TensorDictModule):
-    """observation -> router_logits [B, K], router_probs [B, K]. ``encode`` maps the raw history
-    to the features the net reads (e.g. the teacher's ``encode_observation``)."""
+    """obs_norm -> router_logits [B, K], router_probs [B, K]. ``encode`` maps the input to the
+    features the net reads (e.g. an image encoder)."""
 
-    def __init__(self, net: RouterNet, encode=None, in_keys=("observation",),
+    def __init__(self, net: RouterNet, encode=None, in_keys=("obs_norm",),
                  out_keys=("router_logits", "router_probs")):
         super().__init__(_RouterHead(net, encode), in_keys=list(in_keys), out_keys=list(out_keys))
 
@@ -36,8 +36,8 @@ class EvidenceNet(nn.Module):
         self.temperature, self.relative = temperature, relative
 
     def forward(self, teacher_eps, expert_eps, router_probs):
-        return log_evidence(teacher_eps.detach(), expert_eps.detach(), router_probs.detach(), self.temperature,
-                            self.relative)
+        return log_evidence(teacher_eps.detach(), expert_eps.detach(), router_probs=router_probs.detach(),
+                            temperature=self.temperature, relative=self.relative)
 
 
 class EvidenceScorer(TensorDictModule):

@@ -13,7 +13,7 @@ from corde_rl.nets.embeddings import SinusoidalEmbedding
 class DiffusionTransformer(nn.Module):
     """Action-chunk tokens attend to condition tokens [timestep, obs_1..obs_n] (Diffusion Policy style)."""
 
-    def __init__(self, action_dim: int, obs_dim: int, horizon: int, n_obs_steps: int,
+    def __init__(self, *, action_dim: int, obs_dim: int, horizon: int, n_obs_steps: int,
                  d_model: int = 64, n_layers: int = 2, n_heads: int = 4, mlp_mult: int = 4):
         super().__init__()
         for name, value in dict(action_dim=action_dim, obs_dim=obs_dim, horizon=horizon,
@@ -45,7 +45,7 @@ class DiffusionTransformer(nn.Module):
 class MLPDenoiser(nn.Module):
     """Residual MLP on [flattened chunk, flattened history, timestep embedding]."""
 
-    def __init__(self, action_dim: int, obs_dim: int, horizon: int, n_obs_steps: int,
+    def __init__(self, *, action_dim: int, obs_dim: int, horizon: int, n_obs_steps: int,
                  hidden: int = 256, n_layers: int = 4):
         super().__init__()
         self.horizon, self.action_dim = horizon, action_dim

@@ -4,7 +4,7 @@ from torch import nn
 
 
 class ObservationTransformer(nn.Module):
-    def __init__(self, obs_dim: int, n_obs_steps: int, d_model: int = 64, n_layers: int = 2, n_heads: int = 4):
+    def __init__(self, *, obs_dim: int, n_obs_steps: int, d_model: int = 64, n_layers: int = 2, n_heads: int = 4):
         super().__init__()
         self.obs_in = nn.Linear(obs_dim, d_model)
         self.pos = nn.Parameter(torch.randn(n_obs_steps, d_model) * 0.02)

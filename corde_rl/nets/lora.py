@@ -31,7 +31,7 @@ class RoutingState:
 
 
 class BatchedLoRALinear(nn.Module):
-    def __init__(self, base: nn.Linear, n_experts: int, rank: int, alpha: float, init_b_std: float = 0.0):
+    def __init__(self, base: nn.Linear, *, n_experts: int, rank: int, alpha: float, init_b_std: float = 0.0):
         super().__init__()
         d_out, d_in = base.weight.shape
         if n_experts < 1:

@@ -20,7 +20,7 @@ class LoRAExperts(nn.Module):
     [B, k])`` only the selected experts' [B, k, H, A].
     """
 
-    def __init__(self, trunk: nn.Module, n_experts: int, rank: int = 4, alpha: float = 8.0,
+    def __init__(self, trunk: nn.Module, *, n_experts: int, rank: int = 4, alpha: float = 8.0,
                  lora_mlp: bool = False, init_b_std: float = 0.0):
         super().__init__()
         if n_experts < 1:
@@ -37,7 +37,8 @@ class LoRAExperts(nn.Module):
         self.routing_state = RoutingState()
         for module, names in targets:
             for name in names:
-                layer = BatchedLoRALinear(getattr(module, name), n_experts, rank, alpha, init_b_std)
+                layer = BatchedLoRALinear(getattr(module, name), n_experts=n_experts, rank=rank, alpha=alpha,
+                                          init_b_std=init_b_std)
                 layer.routing = self.routing_state
                 setattr(module, name, layer)
                 self.lora_layers.append(layer)

@@ -4,7 +4,7 @@ from torch import nn
 
 
 class RouterNet(nn.Module):
-    def __init__(self, obs_dim: int, n_obs_steps: int, n_experts: int, hidden: int = 128, n_layers: int = 2):
+    def __init__(self, *, obs_dim: int, n_obs_steps: int, n_experts: int, hidden: int = 128, n_layers: int = 2):
         super().__init__()
         if n_experts < 1:
             raise ValueError(f"n_experts (K) must be >= 1, got {n_experts}")

@@ -28,7 +28,7 @@ class ResidualGate(nn.Module):
 
 
 class VDDNet(nn.Module):
-    def __init__(self, obs_dim: int, n_obs_steps: int, horizon: int, action_dim: int, n_experts: int = 8,
+    def __init__(self, *, obs_dim: int, n_obs_steps: int, horizon: int, action_dim: int, n_experts: int = 8,
                  d_model: int = 64, n_layers: int = 2, n_heads: int = 4, gate_hidden: int = 128,
                  min_std: float = 1e-3, init_std: float = 0.3, init_bias_std: float = 0.5):
         super().__init__()
@@ -40,7 +40,8 @@ class VDDNet(nn.Module):
                             n_experts=n_experts, d_model=d_model, n_layers=n_layers, n_heads=n_heads,
                             gate_hidden=gate_hidden, min_std=min_std, init_std=init_std, init_bias_std=init_bias_std)
         self.n_experts, self.horizon, self.action_dim, self.min_std = n_experts, horizon, action_dim, min_std
-        self.backbone = ObservationTransformer(obs_dim, n_obs_steps, d_model, n_layers, n_heads)
+        self.backbone = ObservationTransformer(obs_dim=obs_dim, n_obs_steps=n_obs_steps, d_model=d_model,
+                                               n_layers=n_layers, n_heads=n_heads)
         width = n_experts * horizon * action_dim
         self.mean_head = nn.Linear(d_model, width)
         self.std_head = nn.Linear(d_model, width)

@@ -1,16 +1,17 @@
 """A TensorDict actor that executes action chunks open-loop and replans per env.
 
 The current plan (the whole predicted chunk) and the position in it travel in the
-tensordict (``action_chunk``, ``chunk_step``), kept across steps by the ``TensorDictPrimer``
-from ``chunk_primer``, so the actor itself is stateless and works in any TorchRL collector.
-An env replans when it has executed ``n_action_steps`` of its plan or was just reset
-(``is_init``). With ``warm_start`` the replanning env passes the unexecuted rest of its plan
-(shifted to the front, padded with its last action) to ``predict_chunk`` as a warm start.
+tensordict (``action_chunk``, ``chunk_step``), kept across steps by the actor's ``primer``
+(a ``TensorDictPrimer`` to append to the env), so the actor itself is stateless and works in
+any TorchRL collector. An env replans when it has executed ``n_action_steps`` of its plan or
+was just reset (``is_init``, from an ``InitTracker``). The plan comes from ``planner``, any
+TensorDict module reading ``observation`` (and ``warm_chunk``) and writing ``action_plan``.
+With ``warm_start`` set, a due replan passes the unexecuted rest of its plan (shifted to the
+front, padded with its last action) as ``warm_chunk``; the planner's samplers noise it to the
+fraction ``warm_start`` of the schedule (one setting, kept in step by this actor).
 """
-from typing import Callable
-
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.data import Unbounded
 from torchrl.envs import TensorDictPrimer
@@ -33,20 +34,51 @@ def shift_plan(plan: torch.Tensor, executed: int) -> torch.Tensor:
 
 
 class ChunkedActor(TensorDictModuleBase):
-    """Wraps ``predict_chunk(observation [n, n_obs, O], warm_chunk [n, H, A] or None) -> [n, H, A]``."""
+    """Executes ``planner``'s chunks: ``n_action_steps`` actions per plan, then a new plan."""
 
-    def __init__(self, predict_chunk: Callable, n_action_steps: int, warm_start: bool = False,
-                 observation_key="observation", action_key="action"):
+    def __init__(self, planner: TensorDictModuleBase, *, n_action_steps: int, horizon: int, action_dim: int,
+                 warm_start: float | None = None, observation_key="observation", action_key="action",
+                 plan_key="action_plan"):
         super().__init__()
-        self.predict_chunk, self.n_action_steps, self.warm_start = predict_chunk, n_action_steps, warm_start
-        self.observation_key, self.action_key = observation_key, action_key
+        if not 1 <= n_action_steps <= horizon:
+            raise ValueError(f"n_action_steps must be in [1, horizon={horizon}], got {n_action_steps}")
+        self.planner, self.n_action_steps = planner, int(n_action_steps)
+        self.horizon, self.action_dim = int(horizon), int(action_dim)
+        self.observation_key, self.action_key, self.plan_key = observation_key, action_key, plan_key
         self.in_keys = [observation_key, "is_init", "action_chunk", "chunk_step"]
         self.out_keys = [action_key, "action_chunk", "chunk_step"]
+        self.warm_start = warm_start
+
+    def _samplers(self):
+        return [m for m in self.planner.modules() if hasattr(m, "manual_seed") and hasattr(m, "warm_start")]
+
+    @property
+    def warm_start(self) -> float | None:
+        return self._warm_start
+
+    @warm_start.setter
+    def warm_start(self, value: float | None) -> None:
+        if value is not None and not 0.0 < float(value) <= 1.0:
+            raise ValueError(f"warm_start must be in (0, 1] or None, got {value}")
+        self._warm_start = None if value is None else float(value)
+        for sampler in self._samplers():
+            sampler.warm_start = self._warm_start
+
+    def manual_seed(self, seed: int | None) -> None:
+        """Seeds every sampler in the planner (the noise of each plan)."""
+        for sampler in self._samplers():
+            sampler.manual_seed(seed)
+
+    def primer(self, device=None) -> TensorDictPrimer:
+        """The transform that gives the env this actor's ``action_chunk`` / ``chunk_step`` state."""
+        return chunk_primer(self.horizon, self.action_dim, device=device or "cpu")
 
     def _replan(self, obs, chunk, rows, warm: bool) -> None:
         if rows.any():
-            previous = shift_plan(chunk[rows], self.n_action_steps) if warm else None
-            chunk[rows] = self.predict_chunk(obs[rows], previous).to(chunk)
+            td = TensorDict({self.observation_key: obs[rows]}, batch_size=[int(rows.sum())])
+            if warm:
+                td.set("warm_chunk", shift_plan(chunk[rows], self.n_action_steps))
+            chunk[rows] = self.planner(td).get(self.plan_key).to(chunk)
 
     @torch.no_grad()
     def forward(self, td: TensorDictBase) -> TensorDictBase:
@@ -56,7 +88,7 @@ class ChunkedActor(TensorDictModuleBase):
         fresh = td.get("is_init").reshape(step.shape)
         due = ~fresh & (step >= self.n_action_steps)
         self._replan(obs, chunk, fresh, warm=False)
-        self._replan(obs, chunk, due, warm=self.warm_start)
+        self._replan(obs, chunk, due, warm=self.warm_start is not None)
         step[fresh | due] = 0
         rows = torch.arange(step.numel(), device=step.device)
         td.set(self.action_key, chunk[rows, step])

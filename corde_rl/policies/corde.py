@@ -1,32 +1,84 @@
-"""CoRDE inference (paper Algorithm 2): state-only routing, then a top-k mixture of LoRA experts.
+"""CoRDE inference (paper Algorithm 2) through the same TensorDict modules as distillation.
 
-h~(o) = h_psi(o) + beta log p_struct(z|o); the top-k experts of softmax(h~) (weights
-renormalised over the k) are chosen once per chunk, and every denoising step uses the mixture
-sum_k w_k eps_k. With top_k = 1 and ``merged=True`` the single expert runs through merged weights.
+The policy holds the pipeline's ``ConceptPrior`` and ``Router`` modules; ``routing_pipeline()``
+chains them with ``ObservationInputs`` and an ``ExpertSelector`` (h~ = h_psi + beta log p_struct,
+top-k, renormalised weights), ``make_planner()`` adds the ``ChunkSampler``. Swapping
+``policy.router`` (or ``policy.concept_prior``, ``policy.selector``) changes the distillation
+pipeline built from this policy and inference alike. Every denoising step of a plan uses the
+mixture sum_k w_k eps_k of the chosen experts; with top_k = 1 and ``merged=True`` the single
+expert runs through merged weights.
 """
 import torch
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModuleBase, TensorDictSequential
 from torch import nn
 
-from corde_rl.modules.concept_prior import ConceptPriorNet
+from corde_rl.modules.concept_prior import ConceptPrior, ConceptPriorNet
+from corde_rl.modules.inference import ChunkSampler, ExpertSelector, ObservationInputs
+from corde_rl.modules.routing import Router
 from corde_rl.nets.lora_experts import LoRAExperts
-from corde_rl.nets.router import RouterNet
 from corde_rl.policies.diffusion import DiffusionPolicy
+from corde_rl.utils.registry import kind_of, register_kind
+
+
+def _as_module(part, wrap, what: str) -> TensorDictModuleBase:
+    if isinstance(part, TensorDictModuleBase):
+        return part
+    if isinstance(part, nn.Module):
+        return wrap(part)
+    raise TypeError(f"{what} must be a TensorDict module or an nn.Module, got {type(part).__name__}")
 
 
 class CoRDEPolicy(nn.Module):
-    def __init__(self, teacher: DiffusionPolicy, experts: LoRAExperts, router: RouterNet, prior: ConceptPriorNet,
-                 beta: float = 1.0, top_k: int = 1, merged: bool = False):
+    def __init__(self, *, teacher: DiffusionPolicy, experts: LoRAExperts, concept_prior, router, beta: float = 1.0,
+                 top_k: int = 1, merged: bool = False):
         super().__init__()
-        if beta < 0:
-            raise ValueError(f"beta must be >= 0, got {beta}")
         if not 1 <= top_k <= experts.n_experts:
             raise ValueError(f"top_k must be in [1, K={experts.n_experts}], got {top_k}")
         if merged and top_k != 1:
             raise ValueError("merged weights serve top-1 routing only (top_k=1)")
-        self.teacher, self.experts, self.router, self.prior = teacher, experts, router, prior
-        self.beta, self.top_k, self.merged = beta, top_k, merged
+        self.teacher, self.experts = teacher, experts
+        self.concept_prior = _as_module(concept_prior, ConceptPrior, "concept_prior")
+        self.router = _as_module(router, Router, "router")
+        prior = self.prior
+        if prior is not None and prior.n_experts != experts.n_experts:
+            raise ValueError(f"P_CE has K={prior.n_experts} experts but the ensemble has K={experts.n_experts}")
+        self.inputs = ObservationInputs(teacher)
+        self.selector = ExpertSelector(beta, top_k)
+        self.merged = merged
         self.n_obs_steps, self.n_action_steps = teacher.n_obs_steps, teacher.n_action_steps
-        self.horizon, self.action_dim = teacher.horizon, teacher.action_dim
+        self.horizon, self.action_dim, self.obs_dim = teacher.horizon, teacher.action_dim, teacher.obs_dim
+
+    @property
+    def prior(self) -> ConceptPriorNet | None:
+        """The concept prior's net (encoder + P_CE), when it is corde_rl's own."""
+        net = getattr(self.concept_prior, "module", None)
+        return net if isinstance(net, ConceptPriorNet) else None
+
+    @property
+    def router_net(self) -> nn.Module:
+        """The router's net, when the router is corde_rl's ``Router`` (needed to checkpoint the policy)."""
+        net = getattr(getattr(self.router, "module", None), "net", None)
+        if net is None or not hasattr(net, "hparams"):
+            # not AttributeError: nn.Module.__getattr__ would hide this message behind another one
+            raise TypeError(f"policy.router is a {type(self.router).__name__} without a RouterNet: routing and "
+                            "distillation work, but checkpoints need corde_rl's Router(RouterNet)")
+        return net
+
+    @property
+    def beta(self) -> float:
+        return self.selector.beta
+
+    @beta.setter
+    def beta(self, value: float) -> None:
+        self.selector.beta = value
+
+    @property
+    def top_k(self) -> int:
+        return self.selector.top_k
+
+    def check_observation(self, observation: torch.Tensor) -> None:
+        self.teacher.check_observation(observation)
 
     def train(self, mode: bool = True):
         super().train(mode)
@@ -37,43 +89,58 @@ class CoRDEPolicy(nn.Module):
     @property
     def hparams(self) -> dict:
         """Everything ``build_corde_policy`` needs to rebuild this policy (weights come from the state dict)."""
-        from corde_rl.utils.checkpoint import kind_of
+        prior = self.prior
+        if prior is None:
+            raise ValueError("only a policy with corde_rl's own ConceptPriorNet can be checkpointed")
+        return dict(teacher=self.teacher.hparams, encoder_kind=kind_of(prior.encoder), encoder=prior.encoder.hparams,
+                    n_concepts=prior.n_concepts, experts=self.experts.hparams, router=self.router_net.hparams,
+                    beta=self.beta, top_k=self.top_k, merged=self.merged)
 
-        return dict(teacher=self.teacher.hparams, encoder_kind=kind_of(self.prior.encoder),
-                    encoder=self.prior.encoder.hparams, n_concepts=self.prior.n_concepts,
-                    experts=self.experts.hparams, router=self.router.hparams, beta=self.beta, top_k=self.top_k,
-                    merged=self.merged)
+    def routing_pipeline(self) -> TensorDictSequential:
+        """observation -> obs_norm, concept_probs, ..., router_logits, expert_index, expert_weights."""
+        return TensorDictSequential(self.inputs, self.concept_prior, self.router, self.selector)
 
-    def route(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Raw history [B, n, O] -> (expert index [B, k], weights [B, k])."""
-        _, _, struct_prior = self.prior(observation)
-        logits = self.router(self.teacher.obs_normalizer.normalize(observation))
-        logits = logits + self.beta * torch.log(struct_prior.clamp_min(torch.finfo(logits.dtype).tiny))
-        probs = torch.softmax(logits, -1)
-        weights, index = probs.topk(self.top_k, dim=-1)
-        return index, weights / weights.sum(-1, keepdim=True)
+    def make_planner(self, *, nfe: int | None = None, sampler: str = "ancestral", fresh_start: float | None = None,
+                     warm_start: float | None = None) -> TensorDictSequential:
+        """observation [, warm_chunk] -> ... -> action_plan: the routing pipeline and the routed chunk sampler."""
+        return TensorDictSequential(*self.routing_pipeline(), ChunkSampler(
+            self, nfe=nfe, sampler=sampler, fresh_start=fresh_start, warm_start=warm_start, routed=True))
 
     @torch.no_grad()
-    def sample_chunk(self, observation: torch.Tensor, nfe: int | None = None, sampler: str = "ancestral",
-                     generator: torch.Generator | None = None, warm_chunk=None, warm_start=None,
-                     fresh_start=None) -> torch.Tensor:
+    def route(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Raw history [B, n, O] -> (expert index [B, k], weights [B, k]), through the routing pipeline."""
+        td = self.routing_pipeline()(TensorDict({"observation": observation}, batch_size=observation.shape[:1]))
+        return td.get("expert_index"), td.get("expert_weights")
+
+    @torch.no_grad()
+    def sample_routed(self, observation: torch.Tensor, expert_index: torch.Tensor, expert_weights: torch.Tensor,
+                      **sampling) -> torch.Tensor:
+        """A plan from the mixture of the given experts (what the planner's ChunkSampler calls)."""
         if self.merged and not self.experts.merged:
             self.experts.merge()  # from the current LoRA weights; .train() drops them again
-        index, weights = self.route(observation)
 
         def mixture(noisy_action, obs_norm, timestep):
-            eps = self.experts.forward_routed(noisy_action, obs_norm, timestep, index)
-            return (weights[..., None, None] * eps).sum(1)
+            eps = self.experts.forward_routed(noisy_action, obs_norm, timestep, expert_index)
+            return (expert_weights[..., None, None] * eps).sum(1)
 
-        return self.teacher.sample_with(mixture, observation, nfe, sampler, generator, warm_chunk, warm_start,
-                                        fresh_start)
+        return self.teacher.sample_with(mixture, observation, **sampling)
+
+    @torch.no_grad()
+    def sample_chunk(self, observation: torch.Tensor, **sampling) -> torch.Tensor:
+        """Raw history -> raw plan: routed, then sampled (``sampling`` as for ``DiffusionPolicy.sample_chunk``)."""
+        index, weights = self.route(observation)
+        return self.sample_routed(observation, index, weights, **sampling)
 
 
-def build_corde_policy(teacher: dict, encoder_kind: str, encoder: dict, n_concepts: int, experts: dict,
+@register_kind("corde")
+def build_corde_policy(*, teacher: dict, encoder_kind: str, encoder: dict, n_concepts: int, experts: dict,
                        router: dict, beta: float = 1.0, top_k: int = 1, merged: bool = False) -> CoRDEPolicy:
     """A CoRDEPolicy of the given shape (untrained weights) from ``CoRDEPolicy.hparams``."""
-    from corde_rl.utils.checkpoint import KINDS
+    from corde_rl.nets.router import RouterNet
+    from corde_rl.utils.registry import builder
 
     trunk = DiffusionPolicy(**teacher)
-    prior = ConceptPriorNet(KINDS[encoder_kind](**encoder), n_concepts, experts["n_experts"])
-    return CoRDEPolicy(trunk, LoRAExperts(trunk.denoiser, **experts), RouterNet(**router), prior, beta, top_k, merged)
+    prior = ConceptPriorNet(builder(encoder_kind)(**encoder), n_concepts=n_concepts,
+                            n_experts=experts["n_experts"])
+    return CoRDEPolicy(teacher=trunk, experts=LoRAExperts(trunk.denoiser, **experts), concept_prior=prior,
+                       router=RouterNet(**router), beta=beta, top_k=top_k, merged=merged)

@@ -10,10 +10,12 @@ from torch import nn
 from corde_rl.data.normalizer import Normalizer
 from corde_rl.diffusion import PREDICTION_TYPES, NoiseSchedule, sample
 from corde_rl.nets import make_denoiser
+from corde_rl.utils.registry import register_kind
 
 
+@register_kind("diffusion_policy")
 class DiffusionPolicy(nn.Module):
-    def __init__(self, obs_dim: int, action_dim: int, horizon: int = 16, n_obs_steps: int = 2,
+    def __init__(self, *, obs_dim: int, action_dim: int, horizon: int = 16, n_obs_steps: int = 2,
                  n_action_steps: int = 8, denoiser: dict | None = None, num_diffusion_steps: int = 100,
                  schedule: str = "cosine", prediction_type: str = "epsilon", clip_sample: float = 1.0):
         super().__init__()
@@ -50,7 +52,7 @@ class DiffusionPolicy(nn.Module):
         return self.denoiser(noisy_action, observation, timestep)
 
     @torch.no_grad()
-    def sample_chunk(self, observation: torch.Tensor, nfe: int | None = None, sampler: str = "ancestral",
+    def sample_chunk(self, observation: torch.Tensor, *, nfe: int | None = None, sampler: str = "ancestral",
                      generator: torch.Generator | None = None, warm_chunk: torch.Tensor | None = None,
                      warm_start: float | None = None, fresh_start: float | None = None) -> torch.Tensor:
         """Raw observation history [B, n_obs, O] -> raw action chunk [B, horizon, A].
@@ -61,16 +63,18 @@ class DiffusionPolicy(nn.Module):
         starts from pure noise scaled to that fraction of the schedule (the zero chunk, noised),
         not from the last step, where one epsilon step is ill-conditioned. NFE counts the steps taken.
         """
-        return self.sample_with(self, observation, nfe, sampler, generator, warm_chunk, warm_start, fresh_start)
+        return self.sample_with(self, observation, nfe=nfe, sampler=sampler, generator=generator, warm_chunk=warm_chunk,
+                                warm_start=warm_start, fresh_start=fresh_start)
 
-    def start_step(self, fraction: float, what: str) -> int:
+    def start_step(self, fraction: float, what: str = "fraction") -> int:
+        """The schedule step a chain started at ``fraction`` of the schedule begins from."""
         if not 0.0 < fraction <= 1.0:
             raise ValueError(f"{what} must be in (0, 1], got {fraction}")
         steps = self.schedule.num_steps
         return max(0, min(steps - 1, int(round(fraction * steps)) - 1))
 
     @torch.no_grad()
-    def sample_with(self, model, observation: torch.Tensor, nfe: int | None = None, sampler: str = "ancestral",
+    def sample_with(self, model, observation: torch.Tensor, *, nfe: int | None = None, sampler: str = "ancestral",
                     generator: torch.Generator | None = None, warm_chunk: torch.Tensor | None = None,
                     warm_start: float | None = None, fresh_start: float | None = None) -> torch.Tensor:
         """``sample_chunk`` with another predictor ``model(noisy_action, obs_norm, timestep)`` (e.g.
@@ -78,7 +82,9 @@ class DiffusionPolicy(nn.Module):
         self.check_observation(observation)
         obs = self.obs_normalizer.normalize(observation)
         shape = (obs.shape[0], self.horizon, self.action_dim)
-        nfe = nfe or self.schedule.num_steps
+        if nfe is not None and nfe < 1:
+            raise ValueError(f"nfe must be >= 1 or None (the whole chain), got {nfe}")
+        nfe = self.schedule.num_steps if nfe is None else nfe
         x_init = t_start = None
         if warm_chunk is not None:
             if warm_start is None:
@@ -90,10 +96,17 @@ class DiffusionPolicy(nn.Module):
             x_init = obs.new_zeros(shape)
         if t_start is not None:
             nfe = min(nfe, t_start + 1)
-        x = sample(lambda x_t, t: model(x_t, obs, t), self.schedule, shape,
+        x = sample(lambda x_t, t: model(x_t, obs, t), self.schedule, shape=shape,
                    nfe=nfe, sampler=sampler, prediction_type=self.prediction_type, clip=self.clip_sample,
                    generator=generator, device=obs.device, x_init=x_init, t_start=t_start)
         return self.action_normalizer.unnormalize(x)
+
+    def make_planner(self, *, nfe: int | None = None, sampler: str = "ancestral", fresh_start: float | None = None,
+                     warm_start: float | None = None):
+        """observation [, warm_chunk] -> action_plan: this policy's chunk sampler as a TensorDict module."""
+        from corde_rl.modules.inference import ChunkSampler
+
+        return ChunkSampler(self, nfe=nfe, sampler=sampler, fresh_start=fresh_start, warm_start=warm_start)
 
     def predict_action(self, observation: torch.Tensor, **kwargs) -> tuple[torch.Tensor, torch.Tensor]:
         """(the executed slice [B, n_action_steps, A], the full chunk [B, horizon, A])."""

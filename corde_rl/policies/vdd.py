@@ -5,8 +5,10 @@ from torch import nn
 
 from corde_rl.data.normalizer import Normalizer
 from corde_rl.nets.vdd import VDDNet
+from corde_rl.utils.registry import register_kind
 
 
+@register_kind("vdd")
 class VDDPolicy(nn.Module):
     """Raw observation history -> raw action chunk, with the teacher's normalisers.
 
@@ -39,8 +41,9 @@ class VDDPolicy(nn.Module):
         return policy
 
     @torch.no_grad()
-    def sample_chunk(self, observation: torch.Tensor, nfe=None, sampler=None, generator: torch.Generator | None = None,
-                     warm_chunk=None, warm_start=None, fresh_start=None) -> torch.Tensor:
+    def sample_chunk(self, observation: torch.Tensor, *, nfe=None, sampler=None,
+                     generator: torch.Generator | None = None, warm_chunk=None, warm_start=None,
+                     fresh_start=None) -> torch.Tensor:
         if observation.dim() != 3 or tuple(observation.shape[1:]) != (self.n_obs_steps, self.obs_dim):
             raise ValueError(f"observation has shape {list(observation.shape)}, "
                              f"expected [B, {self.n_obs_steps}, {self.obs_dim}]")
@@ -51,6 +54,13 @@ class VDDPolicy(nn.Module):
             index = log_gate.argmax(-1, keepdim=True)
         chunk = mean.gather(1, index[..., None, None].expand(-1, 1, *mean.shape[2:])).squeeze(1)
         return self.action_normalizer.unnormalize(chunk.clamp(-self.clip_sample, self.clip_sample))
+
+
+    def make_planner(self, *, nfe=None, sampler: str = "ancestral", fresh_start=None, warm_start=None):
+        """observation -> action_plan (one call; the diffusion settings are accepted and unused)."""
+        from corde_rl.modules.inference import ChunkSampler
+
+        return ChunkSampler(self, nfe=nfe, sampler=sampler, fresh_start=fresh_start, warm_start=warm_start)
 
 
 class VDDHead(TensorDictModule):

@@ -3,17 +3,19 @@
 # experts and merged top-1 vs the teacher's forward. Each timing part in one process.
 defaults:
   - _self_
-  - env: avoiding
-  - data: avoiding
+  - data: default
+  - task: avoiding
   - model: transformer
   - diffusion: ddpm
   - eval: default
+  - logger: csv
   - budget: default
 
 part: table
 checkpoint: null      # a teacher checkpoint; null: the seed-0 diffusion_policy cell's, else an untrained teacher
 corde_checkpoint: null  # part=latency: also time (and evaluate) this CoRDE policy (null: the seed-0 corde cell's)
 vdd_checkpoint: null    # part=latency: also time (and evaluate) this VDD policy (null: the seed-0 vdd cell's)
+seed: 0
 device: auto
 cache_dir: cache
 progress: true

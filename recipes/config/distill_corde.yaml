@@ -1,8 +1,8 @@
 # CoRDE: demos -> teacher -> concept encoder (each cached by config) -> distillation -> evaluation.
 defaults:
   - _self_
-  - env: avoiding
-  - data: avoiding
+  - data: default
+  - task: avoiding
   - model: transformer
   - diffusion: ddpm
   - optim: teacher

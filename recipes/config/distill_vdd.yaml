@@ -1,7 +1,7 @@
 # VDD baseline: demos -> teacher (cached by config, shared with CoRDE) -> VDD distillation -> evaluation.
 defaults:
-  - env: avoiding
-  - data: avoiding
+  - data: default
+  - task: avoiding
   - model: transformer
   - diffusion: ddpm
   - optim: teacher

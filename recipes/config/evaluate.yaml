@@ -1,10 +1,14 @@
 # Evaluate a saved policy checkpoint on Avoiding: batched seeded rollouts, metrics.json, a PNG.
 defaults:
   - _self_
+  - data: default
+  - task: avoiding
   - eval: default
+  - logger: csv
   - budget: default
 
 checkpoint: ???       # path to a checkpoint written by a training recipe (e.g. RUN_DIR/teacher.pt)
+seed: 0
 device: auto
 
 hydra:

@@ -1,9 +1,13 @@
 # Generate (or reuse from the cache) the scripted Avoiding demonstrations; stats and a picture.
 defaults:
   - _self_
-  - data: avoiding
+  - data: default
+  - task: avoiding
+  - logger: csv
   - budget: default
 
+seed: 0
+device: auto
 cache_dir: cache
 progress: true
 

@@ -1,8 +1,10 @@
 # A label-free concept encoder on the demonstrations (cached by config), with NMI vs the phases.
 defaults:
   - _self_
-  - data: avoiding
+  - data: default
+  - task: avoiding
   - concepts: autocgp
+  - logger: csv
   - budget: default
 
 seed: 0

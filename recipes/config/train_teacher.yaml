@@ -1,8 +1,8 @@
 # Train a diffusion-policy teacher on scripted Avoiding demonstrations, then evaluate it.
 defaults:
   - _self_
-  - env: avoiding
-  - data: avoiding
+  - data: default
+  - task: avoiding
   - model: transformer
   - diffusion: ddpm
   - optim: teacher

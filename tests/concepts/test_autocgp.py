@@ -44,6 +44,6 @@ def test_frozen_encoder_has_no_trainable_state_in_the_prior():
     from corde_rl.modules.concept_prior import ConceptPriorNet
 
     enc = AutoCGPEncoder(obs_dim=2, n_obs_steps=2, n_concepts=3, d_model=16, n_layers=1, n_heads=2)
-    prior = ConceptPriorNet(enc, 3, 5)
+    prior = ConceptPriorNet(enc, n_concepts=3, n_experts=5)
     prior.train()
     assert not enc.training and not any(p.requires_grad for p in enc.parameters())

@@ -30,8 +30,8 @@ def test_shifted_index_and_future_histories_stay_inside_each_episode():
 
 def test_himacon_losses_train_the_encoder_and_centroids_give_a_distribution():
     torch.manual_seed(0)
-    enc = HiMaConEncoder(4, 2, n_concepts=3, d_model=16, n_layers=1, n_heads=2, d_concept=4)
-    loss = HiMaConLoss(enc, 4, ((0, 2), (2, 4)), (1, 2))
+    enc = HiMaConEncoder(obs_dim=4, n_obs_steps=2, n_concepts=3, d_model=16, n_layers=1, n_heads=2, d_concept=4)
+    loss = HiMaConLoss(enc, obs_dim=4, modalities=((0, 2), (2, 4)), horizons=(1, 2))
     obs = torch.randn(32, 2, 4)
     parts = loss(obs, [obs + 0.1, obs + 0.2])
     assert set(parts) == {"cross_modal", "subgoal", "repulsion"}
@@ -41,7 +41,7 @@ def test_himacon_losses_train_the_encoder_and_centroids_give_a_distribution():
     p = enc(obs)
     assert torch.allclose(p.sum(-1), torch.ones(32), atol=1e-5)
     with pytest.raises(ValueError, match="modalities"):
-        HiMaConLoss(enc, 4, ((0, 2), (1, 4)), (1,))
+        HiMaConLoss(enc, obs_dim=4, modalities=((0, 2), (1, 4)), horizons=(1,))
 
 
 def test_oracle_is_the_demonstrators_phase_rule_and_none_has_zero_confidence():

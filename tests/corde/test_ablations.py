@@ -33,7 +33,7 @@ def test_identity_mapping_with_zero_eta_never_moves():
     encoder = ToyEncoder()
     encoder.n_concepts = 4
     encoder.proj = torch.nn.Linear(8, 4)
-    prior = ConceptPriorNet(encoder, 4, 4, "identity")
+    prior = ConceptPriorNet(encoder, n_concepts=4, n_experts=4, mapping_init="identity")
     counts = torch.rand(4, 4) * 10
     prior.update_mapping(counts, alpha=0.1, eta=0.0)
     torch.testing.assert_close(prior.mapping, torch.eye(4))
@@ -69,10 +69,11 @@ def _bimodal_fit(init_b_std: float, lambda_max: float, steps: int = 60, k: int =
     (two modes no input tells apart), or (``target="teacher"``) the frozen trunk's own output, the
     paper's plain score matching; returns the experts' mean outputs at the end [K]."""
     torch.manual_seed(0)
-    teacher = DiffusionPolicy(4, 2, horizon=8, n_obs_steps=2, n_action_steps=4, num_diffusion_steps=16,
+    teacher = DiffusionPolicy(obs_dim=4, action_dim=2, horizon=8, n_obs_steps=2, n_action_steps=4,
+                              num_diffusion_steps=16,
                               denoiser={"kind": "transformer", "d_model": 32, "n_layers": 1, "n_heads": 2})
-    experts = LoRAExperts(teacher.denoiser, k, rank=2, init_b_std=init_b_std)
-    router = RouterNet(4, 2, k, hidden=16)
+    experts = LoRAExperts(teacher.denoiser, n_experts=k, rank=2, init_b_std=init_b_std)
+    router = RouterNet(obs_dim=4, n_obs_steps=2, n_experts=k, hidden=16)
     step = TensorDictSequential(Router(router, in_keys=("obs_norm",)), LoRAExpertEnsemble(experts),
                                 EvidenceScorer(0.1), PosteriorFuser(lambda_max))
     loss_module = CoRDELoss()

@@ -30,18 +30,18 @@ def test_one_target_step_is_the_teachers_eps_and_more_steps_jump_to_its_ddim_end
     assert torch.allclose(plain, teacher(td["noisy_action"], td["obs_norm"], td["timestep"]))
     jump = TeacherEps(teacher, 6)(td.clone())["teacher_eps"]
     x0, _ = teacher.schedule.split_prediction(jump, td["noisy_action"], td["timestep"], "epsilon")
-    end = ode_endpoint(lambda x, t: teacher(x, td["obs_norm"], t), teacher.schedule, td["noisy_action"],
-                       td["timestep"], 6)
+    end = ode_endpoint(lambda x, t: teacher(x, td["obs_norm"], t), teacher.schedule, x_t=td["noisy_action"],
+                       t=td["timestep"], n_steps=6)
     assert torch.allclose(x0, end, atol=1e-4)
     assert (jump - plain).abs().max() > 1e-3  # the multi-step target is not the one-step one
 
 
 def test_assignment_mapping_gives_each_concept_one_leaning_expert():
-    prior = ConceptPriorNet(ToyEncoder(), 3, 4, "assignment", generator=torch.Generator().manual_seed(0),
-                            init_peak=0.7)
+    prior = ConceptPriorNet(ToyEncoder(), n_concepts=3, n_experts=4, mapping_init="assignment",
+                            generator=torch.Generator().manual_seed(0), init_peak=0.7)
     mapping = prior.mapping
     assert torch.allclose(mapping.sum(-1), torch.ones(3))
     assert torch.allclose(mapping.max(-1).values, torch.full((3,), 0.7))
     assert len(set(mapping.argmax(-1).tolist())) == 3  # C <= K: distinct experts
     with pytest.raises(ValueError, match="init_peak"):
-        ConceptPriorNet(ToyEncoder(), 3, 4, "assignment", init_peak=0.1)
+        ConceptPriorNet(ToyEncoder(), n_concepts=3, n_experts=4, mapping_init="assignment", init_peak=0.1)

@@ -31,12 +31,12 @@ def test_evidence_prefers_the_expert_closest_to_the_teacher():
     teacher = torch.zeros(2, 4, 2)
     experts = torch.stack([torch.full((2, 4, 2), v) for v in (0.0, 0.5, 1.0)], dim=1)
     router = torch.full((2, 3), 1 / 3)
-    log_r = log_evidence(teacher, experts, router, temperature=0.25)
+    log_r = log_evidence(teacher, experts, router_probs=router, temperature=0.25)
     # errors 0, .25, 1 per entry -> logits 0, -1, -4
     want = torch.log_softmax(torch.tensor([0.0, -1.0, -4.0]), -1)
     assert torch.allclose(log_r[0], want, atol=1e-6)
     # the router's probabilities multiply in
-    biased = log_evidence(teacher, experts, torch.tensor([[0.1, 0.1, 0.8]] * 2), temperature=0.25)
+    biased = log_evidence(teacher, experts, router_probs=torch.tensor([[0.1, 0.1, 0.8]] * 2), temperature=0.25)
     assert torch.allclose(biased[0], torch.log_softmax(want + torch.log(torch.tensor([0.1, 0.1, 0.8])), -1))
 
 
@@ -44,10 +44,10 @@ def test_relative_evidence_is_scale_free_and_ranks_experts_by_error():
     teacher = torch.zeros(3, 4, 2)
     expert = torch.randn(3, 5, 4, 2)
     router = torch.full((3, 5), 0.2)
-    small = log_evidence(teacher, 1e-3 * expert, router, 0.1, relative=True)
-    large = log_evidence(teacher, expert, router, 0.1, relative=True)
+    small = log_evidence(teacher, 1e-3 * expert, router_probs=router, temperature=0.1, relative=True)
+    large = log_evidence(teacher, expert, router_probs=router, temperature=0.1, relative=True)
     assert torch.allclose(small, large, atol=1e-5)  # only error ratios matter
     err = expert.pow(2).flatten(2).mean(-1)
     assert torch.equal(large.argmax(-1), err.argmin(-1))
-    absolute = log_evidence(teacher, 1e-3 * expert, router, 0.1)
+    absolute = log_evidence(teacher, 1e-3 * expert, router_probs=router, temperature=0.1)
     assert torch.allclose(absolute, torch.full_like(absolute, -torch.log(torch.tensor(5.0))), atol=1e-4)

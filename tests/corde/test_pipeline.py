@@ -9,6 +9,7 @@ from corde_rl.nets.lora_experts import LoRAExperts
 from corde_rl.nets.router import RouterNet
 from corde_rl.objectives.corde import CoRDELoss
 from corde_rl.policies import DiffusionPolicy
+from corde_rl.policies.corde import CoRDEPolicy
 
 K, C = 4, 3
 
@@ -25,13 +26,19 @@ class ToyEncoder(nn.Module):
 
 
 def build(lambda_max=2.0):
-    teacher = DiffusionPolicy(4, 2, horizon=8, n_obs_steps=2, n_action_steps=4, num_diffusion_steps=16,
+    teacher = DiffusionPolicy(obs_dim=4, action_dim=2, horizon=8, n_obs_steps=2, n_action_steps=4,
+                              num_diffusion_steps=16,
                               denoiser={"kind": "transformer", "d_model": 32, "n_layers": 1, "n_heads": 2})
     teacher.set_normalizers(torch.randn(100, 4), torch.randn(100, 2))
-    prior = ConceptPriorNet(ToyEncoder(), C, K, init_noise=0.5)
-    experts = LoRAExperts(teacher.denoiser, K, rank=2, init_b_std=0.02)
-    router = RouterNet(4, 2, K, hidden=16)
-    return teacher, prior, experts, router, make_corde_pipeline(teacher, prior, experts, router, lambda_max, 0.1)
+    prior = ConceptPriorNet(ToyEncoder(), n_concepts=C, n_experts=K, init_noise=0.5)
+    experts = LoRAExperts(teacher.denoiser, n_experts=K, rank=2, init_b_std=0.02)
+    router = RouterNet(obs_dim=4, n_obs_steps=2, n_experts=K, hidden=16)
+    policy = CoRDEPolicy(teacher=teacher, experts=experts, concept_prior=prior, router=router)
+    return teacher, prior, experts, router, make_corde_pipeline(policy, lambda_max=lambda_max)
+
+
+def policy_of(teacher, prior, experts, router):
+    return CoRDEPolicy(teacher=teacher, experts=experts, concept_prior=prior, router=router)
 
 
 def batch(b=6):
@@ -82,11 +89,11 @@ def test_router_loss_is_kl_and_expert_loss_is_weighted_mse():
 def test_bad_settings_fail_at_construction():
     teacher, prior, experts, router, _ = build()
     with pytest.raises(ValueError, match="lambda_max must be >= 0"):
-        make_corde_pipeline(teacher, prior, experts, router, -1.0, 0.1)
+        make_corde_pipeline(policy_of(teacher, prior, experts, router), lambda_max=-1.0)
     with pytest.raises(ValueError, match=r"encoder has C=3 concepts but P_CE was given C=5"):
-        ConceptPriorNet(ToyEncoder(), 5, K)
+        ConceptPriorNet(ToyEncoder(), n_concepts=5, n_experts=K)
     with pytest.raises(ValueError, match="K=4 experts but the ensemble has K=2"):
-        make_corde_pipeline(teacher, prior, LoRAExperts(teacher.denoiser, 2, rank=2), router, 1.0, 0.1)
+        policy_of(teacher, prior, LoRAExperts(teacher.denoiser, n_experts=2, rank=2), router)
 
 
 def test_truncated_snr_weighting_counts_high_noise_errors_as_clean_sample_errors():
@@ -116,13 +123,22 @@ class _Batches:
 
 @pytest.mark.parametrize("warmup", [0, 5])
 def test_p_ce_is_held_during_the_warm_up_and_learnt_after(warmup):
-    from corde_rl.distill import train_corde
+    from corde_rl.modules.mapping_step import MappingUpdate
+    from corde_rl.training.corde import train_corde
     torch.manual_seed(0)
     teacher, prior, experts, router, pipe = build()
     start = prior.mapping.clone()
     b_start = [layer.lora_b.detach().clone() for layer in experts.lora_layers]
-    train_corde(pipe, CoRDELoss(), prior, experts, router, _Batches(), steps=5, mapping_warmup=warmup,
-                progress=False)
+    train_corde(pipe, CoRDELoss(), policy=policy_of(teacher, prior, experts, router), buffer=_Batches(), steps=5,
+                hooks=[MappingUpdate(prior, warmup=warmup)], progress=False)
     assert torch.allclose(prior.mapping.sum(-1), torch.ones(C))
     assert torch.equal(prior.mapping, start) == (warmup == 5)
     assert any(not torch.equal(layer.lora_b, b0) for layer, b0 in zip(experts.lora_layers, b_start))  # experts moved
+
+
+def test_building_the_pipeline_leaves_the_callers_teacher_trainable_and_in_its_mode():
+    teacher, prior, experts, router, pipe = build()
+    teacher.train()
+    pipe(batch())
+    pipe.train()
+    assert teacher.training and all(p.requires_grad for p in teacher.parameters())

@@ -4,8 +4,10 @@ import numpy as np
 import pytest
 import torch
 from scipy.optimize import minimize
+from tensordict import TensorDict
 
 from corde_rl.corde.posterior import concept_confidence, entropy, fuse_posterior, structural_prior
+from corde_rl.objectives.corde import CoRDELoss
 
 
 def kl(q, p):
@@ -82,17 +84,49 @@ def test_confidence_and_structural_prior():
     assert torch.allclose(prior[2], torch.tensor([0.45, 0.55]))
 
 
+def corde_errors(teacher_eps, expert_eps, q):
+    """Per-sample (mixture error, q-weighted expert error) [B], each from CoRDELoss on that sample alone.
+
+    With ``router_target="score"`` and router logits log q, ``loss_router`` is the mixture's score
+    error ||eps_T - sum_z q_z eps_z||^2 and ``loss_expert`` is sum_z q_z ||eps_T - eps_z||^2 (both
+    averaged over the H x A chunk entries, uniform weighting). Also returns the batch losses.
+    """
+    loss = CoRDELoss(router_target="score")
+    td = TensorDict({"responsibility": q, "expert_eps": expert_eps, "teacher_eps": teacher_eps,
+                     "router_logits": q.log()}, batch_size=q.shape[:1])
+    per_sample = [loss(td[b:b + 1]) for b in range(q.shape[0])]
+    mixture_err = torch.stack([out["loss_router"] for out in per_sample])
+    weighted_err = torch.stack([out["loss_expert"] for out in per_sample])
+    return mixture_err, weighted_err, loss(td)
+
+
 def test_theorem2_mixture_error_is_bounded_by_weighted_expert_errors():
     torch.manual_seed(0)
-    teacher = torch.randn(64, 16, 2)
-    experts = teacher[:, None] + torch.randn(64, 8, 16, 2) * torch.rand(64, 8, 1, 1)
-    q = torch.softmax(torch.randn(64, 8) * 3, -1)
-    mixture = (q[..., None, None] * experts).sum(1)
-    lhs = (teacher - mixture).pow(2).flatten(1).sum(-1)
-    rhs = (q * (teacher[:, None] - experts).pow(2).flatten(2).sum(-1)).sum(-1)
-    assert (lhs <= rhs + 1e-5).all()
-    # equality when every expert makes the same error
-    same = teacher[:, None] + torch.ones(64, 8, 16, 2) * 0.3
-    mix = (q[..., None, None] * same).sum(1)
-    assert torch.allclose((teacher - mix).pow(2).flatten(1).sum(-1),
-                          (q * (teacher[:, None] - same).pow(2).flatten(2).sum(-1)).sum(-1), atol=1e-4)
+    b, k, h, a = 64, 8, 16, 2
+    teacher = torch.randn(b, h, a, dtype=torch.float64)
+    experts = teacher[:, None] + torch.randn(b, k, h, a, dtype=torch.float64) * torch.rand(b, k, 1, 1, dtype=torch.float64)
+    q = torch.softmax(torch.randn(b, k, dtype=torch.float64) * 3, -1)
+    mixture_err, weighted_err, batch = corde_errors(teacher, experts, q)
+    assert mixture_err.shape == weighted_err.shape == (b,)
+    # Jensen, per sample: ||u_T - sum_z q_z u_z||^2 <= sum_z q_z ||u_T - u_z||^2
+    assert (mixture_err <= weighted_err + 1e-12).all()
+    # the gap is the q-weighted spread of the experts around their mixture (so it is strict here)
+    mean = (q[..., None, None] * experts).sum(1, keepdim=True)
+    spread = (q * (experts - mean).pow(2).flatten(2).mean(-1)).sum(-1)
+    torch.testing.assert_close(weighted_err - mixture_err, spread)
+    assert (spread > 0).all() and spread.mean() > 1e-2
+    # the batch losses are the means of the per-sample ones
+    torch.testing.assert_close(batch["loss_router"], mixture_err.mean())
+    torch.testing.assert_close(batch["loss_expert"], weighted_err.mean())
+
+    # equality when every expert is the same (any q) ...
+    same = (teacher + 0.3 * torch.randn(b, 1, 1, dtype=torch.float64))[:, None].expand(b, k, h, a).contiguous()
+    mixture_err, weighted_err, _ = corde_errors(teacher, same, q)
+    torch.testing.assert_close(mixture_err, weighted_err)
+    torch.testing.assert_close(weighted_err, (same[:, 0] - teacher).pow(2).flatten(1).mean(-1))
+    # ... and when q is one-hot (any experts): both sides are the chosen expert's error
+    chosen = torch.randint(k, (b,))
+    one_hot = torch.nn.functional.one_hot(chosen, k).to(torch.float64)
+    mixture_err, weighted_err, _ = corde_errors(teacher, experts, one_hot)
+    torch.testing.assert_close(mixture_err, weighted_err)
+    torch.testing.assert_close(weighted_err, (experts[torch.arange(b), chosen] - teacher).pow(2).flatten(1).mean(-1))

@@ -19,7 +19,7 @@ def toy_dataset():
 
 @pytest.mark.parametrize("n_obs,horizon", [(1, 1), (2, 4), (3, 8)])
 def test_windows_stay_in_episode_and_pad_with_edges(n_obs, horizon):
-    buffer = make_replay_buffer(toy_dataset(), n_obs, horizon, batch_size=512)
+    buffer = make_replay_buffer(toy_dataset(), n_obs_steps=n_obs, horizon=horizon, batch_size=512)
     batch = buffer.sample()
     assert "meta" not in batch.keys()
     ep, t = batch["episode"], batch["step"]
@@ -38,6 +38,6 @@ def test_windows_stay_in_episode_and_pad_with_edges(n_obs, horizon):
 
 
 def test_every_step_can_be_an_anchor():
-    buffer = make_replay_buffer(toy_dataset(), 2, 4, batch_size=2000)
+    buffer = make_replay_buffer(toy_dataset(), n_obs_steps=2, horizon=4, batch_size=2000)
     batch = buffer.sample()
     assert len(set(zip(batch["episode"].tolist(), batch["step"].tolist()))) == sum(LENGTHS)

@@ -20,7 +20,7 @@ def exact_eps_for_gaussian(schedule, mu, std):
 def test_point_mass_recovered_exactly_at_every_nfe(nfe, sampler):
     schedule = NoiseSchedule(64)
     target = torch.tensor([0.3, -0.7])
-    out = sample(exact_eps_for_gaussian(schedule, target, 0.0), schedule, (5, 2), nfe, sampler)
+    out = sample(exact_eps_for_gaussian(schedule, target, 0.0), schedule, shape=(5, 2), nfe=nfe, sampler=sampler)
     assert torch.allclose(out, target.expand(5, 2), atol=1e-3)
 
 
@@ -29,8 +29,8 @@ def test_gaussian_moments_match_with_many_steps(sampler):
     # the discretisation error shrinks with the number of steps (64 steps: std 0.28 ancestral)
     schedule = NoiseSchedule(1000)
     mu, std = torch.tensor(0.2), torch.tensor(0.3)
-    out = sample(exact_eps_for_gaussian(schedule, mu, std), schedule, (20000, 1), 1000, sampler, clip=None,
-                 generator=torch.Generator().manual_seed(0))
+    out = sample(exact_eps_for_gaussian(schedule, mu, std), schedule, shape=(20000, 1), nfe=1000, sampler=sampler,
+                 clip=None, generator=torch.Generator().manual_seed(0))
     assert out.mean().item() == pytest.approx(0.2, abs=0.01)
     assert out.std().item() == pytest.approx(0.3, abs=0.01)
 
@@ -41,9 +41,11 @@ def test_ddim_is_the_probability_flow_map_ancestral_adds_noise():
     mu, std = torch.tensor(0.1), torch.tensor(0.5)
     model = exact_eps_for_gaussian(schedule, mu, std)
     z = torch.randn((6, 1), generator=torch.Generator().manual_seed(1))
-    ode = sample(model, schedule, (6, 1), 64, "ddim", clip=None, generator=torch.Generator().manual_seed(1))
+    ode = sample(model, schedule, shape=(6, 1), nfe=64, sampler="ddim", clip=None,
+                 generator=torch.Generator().manual_seed(1))
     assert torch.allclose(ode, mu + std * z, atol=0.02)
-    sde = sample(model, schedule, (6, 1), 64, "ancestral", clip=None, generator=torch.Generator().manual_seed(1))
+    sde = sample(model, schedule, shape=(6, 1), nfe=64, sampler="ancestral", clip=None,
+                 generator=torch.Generator().manual_seed(1))
     assert (sde - (mu + std * z)).abs().max() > 0.05
 
 
@@ -55,7 +57,7 @@ def test_trailing_timesteps_and_bad_nfe():
     with pytest.raises(ValueError, match="nfe must be in"):
         sampling_timesteps(64, 65)
     with pytest.raises(ValueError, match="unknown sampler"):
-        sample(lambda x, t: x, NoiseSchedule(4), (1, 1), 1, "euler")
+        sample(lambda x, t: x, NoiseSchedule(4), shape=(1, 1), nfe=1, sampler="euler")
 
 
 def test_add_noise_matches_marginal():
@@ -72,12 +74,12 @@ def test_warm_start_keeps_low_noise_starts_and_forgets_high_noise_ones():
     model = exact_eps_for_gaussian(schedule, torch.tensor(0.0), torch.tensor(1.0))
     x_init = torch.linspace(-0.9, 0.9, 10)[:, None]
     g = lambda: torch.Generator().manual_seed(3)  # noqa: E731
-    near = sample(model, schedule, (10, 1), 3, "ddim", x_init=x_init, t_start=2, generator=g())
+    near = sample(model, schedule, shape=(10, 1), nfe=3, sampler="ddim", x_init=x_init, t_start=2, generator=g())
     noise_std = (1 - schedule.alpha_bar(torch.tensor(2))).sqrt()
     assert (near - x_init).abs().max() < 4 * noise_std < 0.5
-    far_a = sample(model, schedule, (10, 1), 8, "ddim", x_init=x_init, t_start=63, generator=g())
-    far_b = sample(model, schedule, (10, 1), 8, "ddim", x_init=-x_init, t_start=63, generator=g())
+    far_a = sample(model, schedule, shape=(10, 1), nfe=8, sampler="ddim", x_init=x_init, t_start=63, generator=g())
+    far_b = sample(model, schedule, shape=(10, 1), nfe=8, sampler="ddim", x_init=-x_init, t_start=63, generator=g())
     assert (far_a - far_b).abs().max() < 0.01  # alpha-bar at step 63 is ~2e-7: the start is forgotten
     assert sampling_timesteps(64, 13, start=12) == list(range(12, -1, -1))
     with pytest.raises(ValueError, match="together"):
-        sample(model, schedule, (1, 1), 1, "ddim", x_init=x_init[:1])
+        sample(model, schedule, shape=(1, 1), nfe=1, sampler="ddim", x_init=x_init[:1])

@@ -14,7 +14,6 @@ def test_the_expert_chosen_at_a_replan_drives_every_step_until_the_next_one():
 
 
 def test_stage_alignment_is_one_when_experts_follow_the_phases():
-    paths = [np.stack([np.zeros(4), np.array([-0.2, 0.0, 0.1, 0.3])], -1)]
-    phase = lambda y: (y > 0.05).astype(int)  # noqa: E731
-    assert stage_alignment([np.array([4, 4, 1, 1])], paths, phase) == 1.0
-    assert stage_alignment([np.array([4, 1, 4, 1])], paths, phase) < 0.1
+    phases = [np.array([0, 0, 1, 1])]
+    assert stage_alignment([np.array([4, 4, 1, 1])], phases) == 1.0
+    assert stage_alignment([np.array([4, 1, 4, 1])], phases) < 0.1

@@ -14,7 +14,7 @@ def test_leading_expert_dimension_equals_per_slice_calls(kind):
 
 
 def test_transformer_conditions_on_observation_and_timestep():
-    net = DiffusionTransformer(2, 4, 8, 2)
+    net = DiffusionTransformer(action_dim=2, obs_dim=4, horizon=8, n_obs_steps=2)
     x, o, t = torch.randn(2, 8, 2), torch.randn(2, 2, 4), torch.tensor([3, 3])
     base = net(x, o, t)
     assert not torch.allclose(base, net(x, o + 1.0, t))
@@ -23,6 +23,6 @@ def test_transformer_conditions_on_observation_and_timestep():
 
 def test_bad_sizes_rejected():
     with pytest.raises(ValueError, match="divisible"):
-        DiffusionTransformer(2, 4, 8, 2, d_model=30, n_heads=4)
+        DiffusionTransformer(action_dim=2, obs_dim=4, horizon=8, n_obs_steps=2, d_model=30, n_heads=4)
     with pytest.raises(ValueError, match="horizon must be >= 1"):
-        DiffusionTransformer(2, 4, 0, 2)
+        DiffusionTransformer(action_dim=2, obs_dim=4, horizon=0, n_obs_steps=2)

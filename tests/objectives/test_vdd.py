@@ -9,7 +9,7 @@ from corde_rl.diffusion.schedule import NoiseSchedule
 from corde_rl.objectives.vdd import VDDLoss, gaussian_log_prob, vdd_responsibilities
 from corde_rl.policies.vdd import VDDPolicy
 from corde_rl.utils.checkpoint import load_checkpoint, save_checkpoint
-from corde_rl.vdd_training import vdd_pipeline
+from corde_rl.training.vdd import vdd_pipeline
 from tests.policies.test_checkpoint import small_policy
 
 
@@ -87,7 +87,7 @@ def test_vdd_policy_follows_its_gate_and_survives_a_checkpoint(tmp_path):
     mean, _, log_gate = policy.net(policy.obs_normalizer.normalize(obs))
     best = mean[torch.arange(5), log_gate.argmax(-1)].clamp(-1, 1)
     torch.testing.assert_close(policy.sample_chunk(obs), policy.action_normalizer.unnormalize(best))
-    save_checkpoint(tmp_path / "vdd.pt", policy, "vdd")
+    save_checkpoint(tmp_path / "vdd.pt", policy, kind="vdd")
     loaded, _ = load_checkpoint(tmp_path / "vdd.pt")
     torch.testing.assert_close(loaded.sample_chunk(obs), policy.sample_chunk(obs))
     loaded.gate = "sample"

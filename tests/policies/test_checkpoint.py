@@ -14,7 +14,7 @@ def small_policy(**kw):
 
 def test_round_trip_gives_identical_actions_for_the_same_seed(tmp_path):
     policy = small_policy()
-    save_checkpoint(tmp_path / "p.pt", policy, "diffusion_policy", {"note": "test"})
+    save_checkpoint(tmp_path / "p.pt", policy, kind="diffusion_policy", config={"note": "test"})
     loaded, payload = load_checkpoint(tmp_path / "p.pt")
     assert payload["config"] == {"note": "test"}
     obs = torch.randn(3, 2, 4) * 0.1
@@ -40,9 +40,9 @@ def test_failed_save_keeps_the_previous_checkpoint_and_leaves_no_partial_file(tm
         hparams = {"x": lambda: None}  # not picklable
 
     good = small_policy()
-    save_checkpoint(tmp_path / "p.pt", good, "diffusion_policy")
+    save_checkpoint(tmp_path / "p.pt", good, kind="diffusion_policy")
     try:
-        save_checkpoint(tmp_path / "p.pt", Broken(), "diffusion_policy")
+        save_checkpoint(tmp_path / "p.pt", Broken(), kind="diffusion_policy")
     except Exception:
         pass
     else:
@@ -56,8 +56,8 @@ def test_bad_settings_and_inputs_fail_clearly():
     import pytest
 
     with pytest.raises(ValueError, match="n_action_steps"):
-        DiffusionPolicy(4, 2, horizon=4, n_action_steps=5)
+        DiffusionPolicy(obs_dim=4, action_dim=2, horizon=4, n_action_steps=5)
     with pytest.raises(ValueError, match="unknown denoiser kind"):
-        DiffusionPolicy(4, 2, denoiser={"kind": "unet"})
+        DiffusionPolicy(obs_dim=4, action_dim=2, denoiser={"kind": "unet"})
     with pytest.raises(ValueError, match=r"observation has shape \[3, 4\], expected \[B, 2, 4\]"):
         small_policy().sample_chunk(torch.zeros(3, 4))

@@ -1,8 +1,23 @@
 import torch
 from tensordict import TensorDict
 
+from tensordict.nn import TensorDictModuleBase
+
 from corde_rl.policies import ChunkedActor
 from corde_rl.policies.chunked import shift_plan
+
+
+class FnPlanner(TensorDictModuleBase):
+    """observation [, warm_chunk] -> action_plan by ``fn(obs, warm or None)``."""
+
+    in_keys, out_keys = ["observation"], ["action_plan"]
+
+    def __init__(self, fn):
+        super().__init__()
+        self.fn = fn
+
+    def forward(self, td):
+        return td.set("action_plan", self.fn(td["observation"], td.get("warm_chunk", None)))
 
 
 def start_td():
@@ -19,7 +34,7 @@ def test_executes_chunks_in_order_and_replans_per_env():
         base = obs[:, 0, 0][:, None, None] * 100 + torch.arange(6.0)[None, :, None]
         return base.expand(-1, 6, 2)
 
-    actor = ChunkedActor(predict, n_action_steps=3)
+    actor = ChunkedActor(FnPlanner(predict), n_action_steps=3, horizon=6, action_dim=2)
     td = start_td()
     actions = []
     for t in range(5):
@@ -37,7 +52,7 @@ def test_warm_start_passes_the_shifted_rest_of_the_plan():
         seen.append(None if warm is None else warm[:, :, 0].clone())
         return torch.arange(6.0)[None, :, None].expand(obs.shape[0], 6, 2) + 10 * len(seen)
 
-    actor = ChunkedActor(predict, n_action_steps=4, warm_start=True)
+    actor = ChunkedActor(FnPlanner(predict), n_action_steps=4, horizon=6, action_dim=2, warm_start=0.3)
     td = start_td()
     for _ in range(5):
         td = actor(td)

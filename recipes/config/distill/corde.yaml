@@ -30,9 +30,9 @@ mapping_alpha: 0.1    # Dirichlet smoothing of the P_CE counts
 mapping_eta: 0.05     # EMA rate of P_CE
 beta: 1.0             # inference: logits + beta * log p_struct
 top_k: 1
-eval:                 # CoRDE's own sampling (the teacher keeps eval/*)
+eval:                 # CoRDE's own sampling; a null key takes eval/*'s value (the teacher keeps eval/*)
   nfe: 1
   sampler: ddim
-  n_action_steps: 1   # a one-call plan is cheap enough to replan at every step (null: data.n_action_steps)
+  n_action_steps: 1   # a one-call plan is cheap enough to replan at every step
   warm_start: 0.2     # each replan: the rest of the previous plan noised to 20 % of the schedule, one jump
   nfe_sweep: []      # more NFEs to evaluate on the seeds of eval/* (e.g. [2, 4, 8]; benchmark.py part=latency sweeps them)

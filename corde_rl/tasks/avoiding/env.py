@@ -25,7 +25,7 @@ class AvoidingEnv(EnvBase):
 
     batch_locked = True
 
-    def __init__(self, num_envs: int = 1, max_steps: int = MAX_STEPS, action_limit: float = ACTION_LIMIT,
+    def __init__(self, *, num_envs: int = 1, max_steps: int = MAX_STEPS, action_limit: float = ACTION_LIMIT,
                  start_noise: float = 0.0, device: str | torch.device = "cpu", seed: int | None = None):
         super().__init__(batch_size=torch.Size([num_envs]), device=device)
         self.task = AvoidingTask(num_envs, max_steps=max_steps, action_limit=action_limit,

@@ -1,18 +1,21 @@
 import numpy as np
+import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
 from corde_envs.avoiding import ACTION_LIMIT, AvoidingTask, START_XY
-from corde_rl.envs import AvoidingEnv, make_avoiding_env
+from corde_rl.envs import policy_env
+from corde_rl.tasks import get_task
+from corde_rl.tasks.avoiding import AvoidingEnv
 
 
 def test_specs_plain_and_transformed():
     check_env_specs(AvoidingEnv(num_envs=3))
-    check_env_specs(make_avoiding_env(3, n_obs_steps=2))
+    check_env_specs(policy_env(AvoidingEnv(num_envs=3), n_obs_steps=2))
 
 
 def test_reset_starts_at_d3il_start_and_history_is_padded():
-    env = make_avoiding_env(2, n_obs_steps=3)
+    env = policy_env(AvoidingEnv(num_envs=2), n_obs_steps=3)
     td = env.reset()
     assert td["observation"].shape == (2, 3, 4)
     np.testing.assert_allclose(td["observation"][0, 0].numpy(), np.r_[START_XY, START_XY], atol=1e-6)
@@ -33,7 +36,7 @@ def test_position_controller_tracks_desired_xy():
 
 
 def test_straight_up_collides_with_layer_one_and_terminates():
-    env = AvoidingEnv(1)
+    env = AvoidingEnv(num_envs=1)
     td = env.reset()
     for _ in range(40):
         td = env.step(td.set("action", torch.tensor([[0.0, 0.015]])))["next"]
@@ -43,7 +46,7 @@ def test_straight_up_collides_with_layer_one_and_terminates():
 
 
 def test_partial_reset_only_resets_masked_envs():
-    env = AvoidingEnv(2)
+    env = AvoidingEnv(num_envs=2)
     td = env.reset()
     for _ in range(3):
         td = env.step(td.set("action", torch.full((2, 2), 0.01)))["next"]
@@ -54,7 +57,7 @@ def test_partial_reset_only_resets_masked_envs():
 
 
 def test_out_of_range_action_is_clipped_and_counted():
-    env = AvoidingEnv(2)
+    env = AvoidingEnv(num_envs=2)
     td = env.reset()
     td = env.step(td.set("action", torch.tensor([[0.5, 0.0], [0.0, 0.001]])))["next"]
     assert td["action_clipped"].squeeze(-1).tolist() == [True, False]
@@ -88,7 +91,7 @@ def test_normalization_transform_matches_the_policy_normalisers():
 
     obs_norm = Normalizer.fit(torch.tensor([[0.2, -0.3, 0.2, -0.3], [0.8, 0.4, 0.8, 0.4]]))
     act_norm = Normalizer.fit(torch.tensor([[-0.02, -0.01], [0.02, 0.015]]))
-    env = TransformedEnv(AvoidingEnv(1), normalization(obs_norm, act_norm))
+    env = TransformedEnv(AvoidingEnv(num_envs=1), normalization(obs_norm, act_norm))
     td = env.reset()
     raw = torch.tensor([[*START_XY, *START_XY]], dtype=torch.float32)
     assert torch.allclose(td["observation"], obs_norm.normalize(raw), atol=1e-6)
@@ -96,3 +99,23 @@ def test_normalization_transform_matches_the_policy_normalisers():
     env.step(td.set("action", torch.tensor([[0.0, 1.0]])))
     assert abs(env.base_env.task.desired[0, 1] - (START_XY[1] + 0.015)) < 1e-6
     assert abs(env.base_env.task.desired[0, 0] - START_XY[0]) < 1e-6
+
+
+def test_every_env_setting_reaches_the_env():
+    task = get_task("avoiding", max_steps=7, action_limit=0.005, start_noise=0.01)
+    env = task.make_env(4, seed=3)
+    assert float(env.action_spec.space.high.max()) == pytest.approx(0.005) and task.max_steps == 7
+    td = env.reset()
+    assert not np.allclose(td["observation"][:, 2:4].numpy(), START_XY)  # start noise moved the starts
+    steps = 0
+    while not td.get("done", torch.zeros(1, dtype=torch.bool)).any():
+        td = env.step(td.set("action", torch.full((4, 2), 0.01)))["next"]
+        steps += 1
+    assert steps == 7 and td["truncated"].all() and td["action_clipped"].all()
+
+
+def test_unknown_env_setting_is_refused_by_name():
+    import pytest
+
+    with pytest.raises(ValueError, match="env.max_step is not a setting of task 'avoiding'"):
+        get_task("avoiding", max_step=7)

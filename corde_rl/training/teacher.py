@@ -18,7 +18,7 @@ def cosine_with_warmup(optimizer, warmup: int, total: int):
     return torch.optim.lr_scheduler.LambdaLR(optimizer, factor)
 
 
-def train_diffusion_policy(policy: DiffusionPolicy, buffer, steps: int, lr: float = 1e-3,
+def train_diffusion_policy(policy: DiffusionPolicy, buffer, *, steps: int, lr: float = 1e-3,
                            weight_decay: float = 1e-4, warmup: int = 200, ema_decay: float = 0.999,
                            grad_clip: float = 1.0, logger=None, log_every: int = 100,
                            device="cpu", progress: bool = True) -> DiffusionPolicy:

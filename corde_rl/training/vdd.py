@@ -22,7 +22,7 @@ def vdd_diagnostics(td) -> dict:
     return routing_diagnostics(td["vdd_log_gate"].exp(), responsibility)
 
 
-def train_vdd(policy: VDDPolicy, teacher, buffer, steps: int, lr: float = 1e-3, lr_gate: float = 1e-3,
+def train_vdd(policy: VDDPolicy, teacher, *, buffer, steps: int, lr: float = 1e-3, lr_gate: float = 1e-3,
               expert_steps: int = 2, t_range=(1, 9), n_samples: int = 2, cosine_lr: bool = True, logger=None,
               log_every: int = 100, device="cpu", progress: bool = True) -> dict:
     """Trains ``policy.net`` in place for ``steps`` iterations; returns the last diagnostics."""

@@ -1,0 +1,367 @@
+"""One dataclass per recipe config group (recipes/config/<group>/*.yaml): the yaml keys, their
+defaults (the groups' default choices; distill: corde.yaml) and the values each one allows."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import torch
+
+from corde_rl.config.base import Config, ConfigError, at_least, fraction, join, need, one_of
+from corde_rl.diffusion.samplers import SAMPLERS
+from corde_rl.diffusion.schedule import PREDICTION_TYPES
+
+# the choices of the modules that read these keys, named here so that importing the schema stays light
+# (tests/config/test_config.py checks they match the modules' own)
+SCHEDULES = ("cosine", "linear")  # NoiseSchedule(kind=...)
+BACKENDS = ("csv", "wandb", "tensorboard")  # corde_rl.utils.logging.BACKENDS
+WANDB_MODES = ("online", "offline", "disabled")
+CONCEPT_KINDS = ("autocgp", "himacon", "oracle", "none")  # corde_rl.builders.CONCEPT_KINDS
+LEARNT_CONCEPTS = ("autocgp", "himacon")
+LAMBDA_MODES = ("confidence", "fixed")  # PosteriorNet.LAMBDA_MODES
+LOSS_WEIGHTINGS = ("uniform", "truncated_snr")  # CoRDELoss.WEIGHTINGS
+ROUTER_TARGETS = ("responsibility", "score")  # CoRDELoss.ROUTER_TARGETS
+MAPPING_INITS = ("uniform", "identity", "assignment")  # ConceptPriorNet(mapping_init=...)
+VDD_GATES = ("sample", "argmax")  # VDDPolicy.GATES
+MODEL_KINDS = {  # denoiser kind -> its settings and their defaults (DiffusionTransformer, MLPDenoiser)
+    "transformer": {"d_model": 64, "n_layers": 2, "n_heads": 4, "mlp_mult": 4},
+    "mlp": {"hidden": 256, "n_layers": 4},
+}
+ENCODER_HEADS = 4  # the learnt concept encoders' attention heads (HistoryTransformer's default)
+
+
+def positive(cfg: Config, *names: str) -> None:
+    """Each of ``names`` an integer >= 1."""
+    for name in names:
+        at_least(cfg, name, low=1)
+
+
+def in_unit(cfg: Config, name: str) -> None:
+    value = getattr(cfg, name)
+    need(cfg, name, 0.0 <= value <= 1.0, "must be a number in [0, 1]")
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunConfig(Config):
+    """The top-level keys every recipe shares."""
+
+    seed: int = 0
+    device: str = "auto"
+    cache_dir: str = "cache"
+    progress: bool = True
+
+    def check(self) -> None:
+        at_least(self, "seed", low=0)
+        need(self, "device", is_device(self.device), "must be auto or a torch device (cpu, cuda, cuda:1, mps, ...)")
+        need(self, "cache_dir", bool(self.cache_dir), "must be a non-empty path")
+
+
+def is_device(name: str) -> bool:
+    if name == "auto":
+        return True
+    try:
+        torch.device(name)
+    except (RuntimeError, ValueError):
+        return False
+    return True
+
+
+@dataclass(frozen=True, kw_only=True)
+class DataConfig(Config):
+    GROUP: ClassVar[str] = "data"
+
+    n_demos: int = 480
+    seed: int = 0
+    n_obs_steps: int = 2
+    horizon: int = 16
+    n_action_steps: int = 4
+    batch_size: int = 256
+
+    def check(self) -> None:
+        positive(self, "n_demos", "n_obs_steps", "horizon", "batch_size")
+        at_least(self, "seed", low=0)
+        need(self, "n_action_steps", 1 <= self.n_action_steps <= self.horizon,
+             f"must be an integer in [1, data.horizon={self.horizon}]")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ModelConfig(Config):
+    """The denoiser: ``kind`` and that kind's settings (``params``; the yaml keeps them beside ``kind``)."""
+
+    GROUP: ClassVar[str] = "model"
+
+    kind: str = "transformer"
+    params: dict | None = None  # None: the kind's defaults
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        object.__setattr__(self, "params", {**MODEL_KINDS[self.kind], **(self.params or {})})
+        known = ", ".join(sorted(self.known_keys({"kind": self.kind})))
+        for name, value in self.params.items():
+            key = self.key(name)
+            if name not in MODEL_KINDS[self.kind]:
+                raise ConfigError(key, value, f"not a setting of model.kind={self.kind}; known: [{known}]")
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ConfigError(key, value, "must be an integer >= 1")
+        if self.kind == "transformer" and self.params["d_model"] % self.params["n_heads"]:
+            raise ConfigError(self.key("d_model"), self.params["d_model"],
+                              f"must be a multiple of model.n_heads={self.params['n_heads']}")
+
+    def check(self) -> None:
+        one_of(self, "kind", MODEL_KINDS)
+
+    @classmethod
+    def known_keys(cls, mapping) -> list[str]:
+        kinds = [mapping["kind"]] if mapping.get("kind") in MODEL_KINDS else MODEL_KINDS
+        return ["kind", *dict.fromkeys(name for kind in kinds for name in MODEL_KINDS[kind])]
+
+    @classmethod
+    def build(cls, mapping: dict) -> ModelConfig:
+        if "kind" not in mapping:
+            raise ConfigError(join(cls.GROUP, "kind"), None, f"must be given: one of {sorted(MODEL_KINDS)}")
+        rest = {k: v for k, v in mapping.items() if k != "kind"}
+        return cls(kind=mapping["kind"], params=rest)
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, **self.params}
+
+
+@dataclass(frozen=True, kw_only=True)
+class DiffusionConfig(Config):
+    GROUP: ClassVar[str] = "diffusion"
+
+    num_steps: int = 64
+    schedule: str = "cosine"
+    prediction_type: str = "epsilon"
+    clip_sample: float = 1.0
+
+    def check(self) -> None:
+        positive(self, "num_steps")
+        one_of(self, "schedule", SCHEDULES)
+        one_of(self, "prediction_type", PREDICTION_TYPES)
+        at_least(self, "clip_sample", low=0, strict=True)
+
+    def start_step(self, fraction: float) -> int:
+        """The step a chain starts at for a fraction of the schedule (DiffusionPolicy.start_step)."""
+        return max(0, min(self.num_steps - 1, round(fraction * self.num_steps) - 1))
+
+
+@dataclass(frozen=True, kw_only=True)
+class OptimConfig(Config):
+    GROUP: ClassVar[str] = "optim"
+
+    steps: int = 12000
+    lr: float = 1.0e-3
+    weight_decay: float = 1.0e-4
+    warmup: int = 300
+    ema_decay: float = 0.999
+    grad_clip: float = 1.0
+    log_every: int = 100
+
+    def check(self) -> None:
+        positive(self, "steps", "log_every")
+        at_least(self, "lr", low=0, strict=True)
+        at_least(self, "weight_decay", low=0)
+        at_least(self, "warmup", low=0)
+        need(self, "ema_decay", 0.0 <= self.ema_decay < 1.0, "must be a number in [0, 1)")
+        at_least(self, "grad_clip", low=0, strict=True)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ConceptsConfig(Config):
+    """Every kind's settings in one (budget=smoke sets ``concepts.steps`` whatever the kind; a kind
+    ignores the others' settings). Defaults: autocgp.yaml, the himacon-only ones himacon.yaml."""
+
+    GROUP: ClassVar[str] = "concepts"
+
+    kind: str = "autocgp"
+    n_concepts: int = 8
+    steps: int = 2000
+    goal_offset: int = 20
+    lr: float = 1.0e-3
+    d_model: int = 64
+    d_concept: int = 16
+    horizons: tuple[int, ...] = (5, 10, 20)
+    modalities: tuple[tuple[int, int], ...] = ((0, 2), (2, 4))
+    coherence: float = 0.5
+
+    def check(self) -> None:
+        one_of(self, "kind", CONCEPT_KINDS)
+        low = 2 if self.kind in LEARNT_CONCEPTS else 1
+        need(self, "n_concepts", self.n_concepts >= low, f"must be an integer >= {low} for concepts.kind={self.kind}")
+        positive(self, "steps", "goal_offset", "d_concept")
+        at_least(self, "lr", low=0, strict=True)
+        need(self, "d_model", self.d_model >= 1 and self.d_model % ENCODER_HEADS == 0,
+             f"must be a positive multiple of {ENCODER_HEADS} (the encoder's attention heads)")
+        need(self, "horizons", bool(self.horizons) and min(self.horizons) >= 1,
+             "must be a non-empty list of integers >= 1")
+        spans = sorted(self.modalities)
+        need(self, "modalities", bool(spans) and all(0 <= lo < hi for lo, hi in spans)
+             and all(a[1] <= b[0] for a, b in zip(spans, spans[1:])),
+             "must be a non-empty list of disjoint state ranges [low, high) with 0 <= low < high")
+        need(self, "coherence", -1.0 <= self.coherence <= 1.0, "must be a cosine in [-1, 1]")
+
+
+@dataclass(frozen=True, kw_only=True)
+class EvalConfig(Config):
+    GROUP: ClassVar[str] = "eval"
+
+    n_episodes: int = 480
+    seeds: tuple[int, ...] = (0, 1, 2)
+    nfe: int | None = 64
+    sampler: str = "ancestral"
+    plot: bool = True
+    warm_start: float | None = 0.3
+    n_action_steps: int | None = None
+    fresh_start: float | None = None
+
+    def check(self) -> None:
+        positive(self, "n_episodes")
+        need(self, "seeds", bool(self.seeds) and min(self.seeds) >= 0, "must be a non-empty list of integers >= 0")
+        at_least(self, "nfe", low=1, null="the schedule's full chain")
+        one_of(self, "sampler", SAMPLERS)
+        fraction(self, "warm_start", null="every plan from noise")
+        at_least(self, "n_action_steps", low=1, null="data.n_action_steps")
+        fraction(self, "fresh_start", null="the last step")
+
+
+@dataclass(frozen=True, kw_only=True)
+class DistillEvalConfig(Config):
+    """CoRDE's own sampling; null entries fall back to ``eval.*`` (the recipe merges the two)."""
+
+    GROUP: ClassVar[str] = "distill.eval"
+
+    nfe: int = 1
+    sampler: str = "ddim"
+    n_action_steps: int | None = 1
+    warm_start: float | None = 0.2
+    nfe_sweep: tuple[int, ...] = ()
+
+    def check(self) -> None:
+        positive(self, "nfe")
+        one_of(self, "sampler", SAMPLERS)
+        at_least(self, "n_action_steps", low=1, null="eval.n_action_steps")
+        fraction(self, "warm_start", null="eval.warm_start")
+        need(self, "nfe_sweep", min(self.nfe_sweep, default=1) >= 1, "every entry must be an integer >= 1")
+
+
+@dataclass(frozen=True, kw_only=True)
+class DistillConfig(Config):
+    GROUP: ClassVar[str] = "distill"
+
+    seed: int | None = None
+    n_experts: int = 8
+    rank: int = 3
+    alpha: float = 8.0
+    lora_mlp: bool = False
+    init_b_std: float = 0.0
+    router_hidden: int = 128
+    lambda_max: float = 4.0
+    lambda_mode: str = "confidence"
+    evidence_temperature: float = 0.1
+    relative_evidence: bool = True
+    steps: int = 2000
+    batch_size: int = 64
+    lr_experts: float = 3.0e-3
+    lr_router: float = 1.0e-3
+    cosine_lr: bool = True
+    data_weight: float = 0.0
+    router_target: str = "responsibility"
+    loss_weighting: str = "truncated_snr"
+    target_steps: int = 16
+    fresh_start: float = 0.8
+    fresh_fraction: float = 0.5
+    mapping_init: str = "assignment"
+    mapping_init_peak: float = 0.5
+    mapping_init_noise: float = 0.0
+    mapping_warmup: int = 500
+    mapping_alpha: float = 0.1
+    mapping_eta: float = 0.05
+    beta: float = 1.0
+    top_k: int = 1
+    eval: DistillEvalConfig = field(default_factory=DistillEvalConfig)
+
+    def check(self) -> None:
+        at_least(self, "seed", low=0, null="the run's seed")
+        positive(self, "n_experts", "rank", "router_hidden", "steps", "batch_size", "target_steps")
+        for name in ("alpha", "evidence_temperature", "lr_experts", "lr_router"):
+            at_least(self, name, low=0, strict=True)
+        for name in ("init_b_std", "lambda_max", "data_weight", "mapping_init_noise", "mapping_warmup",
+                     "mapping_alpha", "beta"):
+            at_least(self, name, low=0)
+        one_of(self, "lambda_mode", LAMBDA_MODES)
+        one_of(self, "router_target", ROUTER_TARGETS)
+        one_of(self, "loss_weighting", LOSS_WEIGHTINGS)
+        one_of(self, "mapping_init", MAPPING_INITS)
+        fraction(self, "fresh_start")
+        in_unit(self, "fresh_fraction")
+        in_unit(self, "mapping_eta")
+        k = self.n_experts
+        if self.mapping_init == "assignment":
+            need(self, "mapping_init_peak", k == 1 or 1.0 / k < self.mapping_init_peak <= 1.0,
+                 f"must be a number in (1/K, 1] = ({1.0 / k:.3f}, 1] (K = distill.n_experts={k}; 1/K is uniform)")
+        else:
+            fraction(self, "mapping_init_peak")
+        need(self, "top_k", 1 <= self.top_k <= k, f"must be an integer in [1, distill.n_experts={k}]")
+
+
+@dataclass(frozen=True, kw_only=True)
+class LoggerConfig(Config):
+    GROUP: ClassVar[str] = "logger"
+
+    backend: str = "csv"
+    project: str = "corde_rl"
+    mode: str | None = None  # wandb only (null: wandb's own default)
+
+    def check(self) -> None:
+        one_of(self, "backend", BACKENDS)
+        need(self, "project", bool(self.project), "must be a non-empty name")
+        need(self, "mode", self.mode is None or self.mode in WANDB_MODES,
+             f"must be null or one of {sorted(WANDB_MODES)}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class VDDNetConfig(Config):
+    GROUP: ClassVar[str] = "vdd.net"
+
+    n_experts: int = 8
+    d_model: int = 64
+    n_layers: int = 2
+    n_heads: int = 4
+    gate_hidden: int = 128
+    min_std: float = 1.0e-3
+    init_std: float = 0.3
+    init_bias_std: float = 0.5
+
+    def check(self) -> None:
+        positive(self, "n_experts", "d_model", "n_layers", "n_heads", "gate_hidden")
+        need(self, "d_model", self.d_model % self.n_heads == 0, f"must be a multiple of vdd.net.n_heads={self.n_heads}")
+        at_least(self, "min_std", low=0, strict=True)
+        need(self, "init_std", self.init_std > self.min_std, f"must be a number > vdd.net.min_std={self.min_std}")
+        at_least(self, "init_bias_std", low=0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class VDDConfig(Config):
+    GROUP: ClassVar[str] = "vdd"
+
+    seed: int | None = None
+    steps: int = 2000
+    expert_steps: int = 2
+    batch_size: int = 64
+    lr: float = 1.0e-3
+    lr_gate: float = 1.0e-3
+    cosine_lr: bool = True
+    t_range: tuple[int, int] = (1, 9)
+    n_samples: int = 2
+    gate: str = "sample"
+    net: VDDNetConfig = field(default_factory=VDDNetConfig)
+
+    def check(self) -> None:
+        at_least(self, "seed", low=0, null="the run's seed")
+        positive(self, "steps", "expert_steps", "batch_size", "n_samples")
+        at_least(self, "lr", low=0, strict=True)
+        at_least(self, "lr_gate", low=0, strict=True)
+        low, high = self.t_range
+        need(self, "t_range", 0 <= low < high, "must be diffusion steps [low, high) with 0 <= low < high")
+        one_of(self, "gate", VDD_GATES)

@@ -1,0 +1,122 @@
+"""Batched, seeded evaluation of an actor on any batched TorchRL env through a ``Collector``.
+
+One collector batch holds ``max_steps`` steps of every env; the first episode of each env is
+scored (later episodes, begun by the collector's automatic resets, are ignored). What is read:
+``("next", "done")``, ``("next", success_key)``, and where the env writes them ``("next", "mode")``,
+the boolean ``failure_keys`` and ``("next", "action_clipped")``.
+"""
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from torchrl.collectors import Collector
+from torchrl.envs import TransformedEnv
+
+from corde_rl.metrics.entropy import mode_histogram, task_entropy
+
+
+@dataclass(kw_only=True)
+class RolloutResult:
+    success: np.ndarray  # [E] bool
+    lengths: np.ndarray  # [E] steps of the first episode
+    observations: list  # E arrays [T_e, n_obs, O]: the history each action was chosen from
+    final_observations: np.ndarray  # [E, O]: the observation the first episode ended on
+    replans: list  # E bool arrays [T_e]: a new plan was drawn at that step
+    seconds: float
+    modes: np.ndarray | None = None  # [E] int, -1 where undetermined (envs that write "mode")
+    failures: dict = field(default_factory=dict)  # key -> [E] bool at the first episode's end
+    clipped_actions: int = 0
+
+    def states(self, episode: int) -> np.ndarray:
+        """[T_e + 1, O]: the latest observation at every step of ``episode``, then its final one."""
+        return np.concatenate([self.observations[episode][:, -1], self.final_observations[episode][None]])
+
+    def metrics(self, n_modes: int | None = None) -> dict:
+        out = {"success_rate": float(self.success.mean()), "n_episodes": int(len(self.success)),
+               "mean_episode_length": float(self.lengths.mean()), "clipped_actions": int(self.clipped_actions),
+               "eval_seconds": self.seconds}
+        out |= {f"{key}_rate": float(flag.mean()) for key, flag in self.failures.items()}
+        if n_modes is not None and self.modes is not None:
+            ok = self.modes[self.success]
+            out |= {"task_entropy": task_entropy(ok, n_modes), "mode_histogram": mode_histogram(ok, n_modes).tolist()}
+        return out
+
+
+def with_primer(env, actor):
+    """``env`` with the actor's chunk primer, unless it already carries ``action_chunk``."""
+    if "action_chunk" in env.full_state_spec.keys() or "action_chunk" in env.observation_spec.keys():
+        return env
+    return TransformedEnv(env, actor.primer(device=env.device), auto_unwrap=False)
+
+
+def first_episode_end(batch) -> tuple[np.ndarray, np.ndarray]:
+    """(index of the first episode's last step [N], whether it ended [N]) of a [N, T] batch."""
+    done = batch.get(("next", "done")).reshape(*batch.batch_size).cpu().numpy()
+    ended = done.any(1)
+    return np.where(ended, done.argmax(1), done.shape[1] - 1), ended
+
+
+def score_first_episodes(batch, success_key="success", failure_keys=()) -> RolloutResult:
+    """Scores the first episode of each env in a [N, T] collector batch."""
+    if ("next", success_key) not in batch.keys(True):
+        raise KeyError(f"the env writes no ('next', '{success_key}'): add it (e.g. a transform) or pass success_key=")
+    last, ended = first_episode_end(batch)
+    rows = np.arange(len(last))
+    at_end = lambda key: batch.get(("next", key)).cpu().numpy()[rows, last]  # noqa: E731
+    success = at_end(success_key).reshape(len(rows)).astype(bool) & ended
+    failures = {k: at_end(k).reshape(len(rows)).astype(bool) & ended for k in failure_keys
+                if ("next", k) in batch.keys(True)}
+    modes = at_end("mode").reshape(len(rows)) if ("next", "mode") in batch.keys(True) else None
+    obs = batch.get("observation").cpu().numpy()
+    final = batch.get(("next", "observation")).cpu().numpy()[rows, last][:, -1]
+    replan = batch.get("chunk_step").cpu().numpy() == 1  # the actor's position just after a new plan
+    clipped = 0
+    if ("next", "action_clipped") in batch.keys(True):
+        flags = batch.get(("next", "action_clipped")).reshape(*batch.batch_size).cpu().numpy()
+        clipped = int(sum(flags[i, : last[i] + 1].sum() for i in rows))
+    return RolloutResult(success=success, lengths=last + 1, observations=[obs[i, : last[i] + 1] for i in rows],
+                         final_observations=final, replans=[replan[i, : last[i] + 1] for i in rows], seconds=0.0,
+                         modes=modes, failures=failures, clipped_actions=clipped)
+
+
+def evaluate(actor, env, *, max_steps: int, seed: int | None = None, success_key="success", failure_keys=(),
+             device=None) -> RolloutResult:
+    """Runs one episode in every env of the batched ``env`` (batch_size [N]) with ``actor`` and scores it.
+
+    ``env`` must carry an ``InitTracker`` and the observation history the policy reads
+    (``corde_rl.envs.policy_env``); the actor's chunk primer is added when missing. ``seed`` seeds
+    the env and the actor's samplers, so a rerun gives the same episodes.
+    """
+    if len(env.batch_size) != 1:
+        raise ValueError(f"evaluate needs a batched env with batch_size [N], got {list(env.batch_size)}")
+    if max_steps < 1:
+        raise ValueError(f"max_steps must be >= 1, got {max_steps}")
+    env = with_primer(env, actor)
+    if seed is not None:
+        env.set_seed(seed)
+        actor.manual_seed(seed)
+    frames = env.batch_size[0] * max_steps
+    collector = Collector(env, actor, frames_per_batch=frames, total_frames=frames, device=device or env.device,
+                          trust_policy=True)
+    start = time.perf_counter()
+    batch = next(iter(collector))
+    seconds = time.perf_counter() - start
+    collector.shutdown()
+    result = score_first_episodes(batch, success_key, failure_keys)
+    result.seconds = seconds
+    return result
+
+
+def save_rollouts(result: RolloutResult, path, trajectory) -> None:
+    """The drawn paths (``trajectory(states) -> [T, 2]``), success and modes of ``result`` as one .npz."""
+    paths = [trajectory(result.states(i)) for i in range(len(result.success))]
+    lengths = np.array([len(p) for p in paths])
+    modes = result.modes if result.modes is not None else np.full(len(paths), -1)
+    np.savez_compressed(path, points=np.concatenate(paths), lengths=lengths, success=result.success, modes=modes)
+
+
+def load_rollouts(path) -> tuple[list, np.ndarray, np.ndarray]:
+    """(paths, success, modes) as written by ``save_rollouts``."""
+    data = np.load(path)
+    paths = np.split(data["points"], np.cumsum(data["lengths"])[:-1])
+    return paths, data["success"], data["modes"]

@@ -1,0 +1,64 @@
+"""A policy on a task: batched episodes per seed, mean ± std over seeds."""
+import numpy as np
+from tqdm.auto import tqdm
+
+from corde_rl.envs.transforms import policy_env
+from corde_rl.evaluation.rollouts import RolloutResult, evaluate
+from corde_rl.policies.actor import make_actor
+
+SAMPLING_KEYS = ("nfe", "sampler", "fresh_start", "warm_start", "n_action_steps")
+
+
+def fresh_plan_nfe(policy, nfe: int | None, fresh_start: float | None) -> int:
+    """The denoising steps a fresh plan really takes (the chain below its start), 1 for VDD."""
+    schedule = getattr(getattr(policy, "teacher", policy), "schedule", None)
+    if schedule is None:
+        return 1
+    steps = schedule.num_steps
+    if fresh_start is not None:
+        steps = getattr(policy, "teacher", policy).start_step(fresh_start, "fresh_start") + 1
+    return steps if nfe is None else min(int(nfe), steps)
+
+
+def evaluate_policy(policy, task, *, n_episodes: int, seed: int, device="cpu", **sampling) -> RolloutResult:
+    """``n_episodes`` batched episodes of ``policy`` on ``task``'s env (``sampling``: ``SAMPLING_KEYS``)."""
+    unknown = sorted(set(sampling) - set(SAMPLING_KEYS))
+    if unknown:
+        raise TypeError(f"unknown sampling settings {unknown}; known: {list(SAMPLING_KEYS)}")
+    if n_episodes < 1:
+        raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
+    policy = policy.to(device).eval()
+    n_action_steps = sampling.pop("n_action_steps", None)
+    actor = make_actor(policy, n_action_steps, **{k: v for k, v in sampling.items() if v is not None})
+    env = policy_env(task.make_env(n_episodes, device=device, seed=seed), policy.n_obs_steps)
+    return evaluate(actor, env, max_steps=task.max_steps, seed=seed, failure_keys=task.failure_keys)
+
+
+def summarise(per_seed: list[dict], keys=("success_rate", "task_entropy")) -> dict:
+    out = {}
+    for key in keys:
+        if all(key in m for m in per_seed):
+            values = np.array([m[key] for m in per_seed], dtype=float)
+            out[key], out[f"{key}_std"] = float(values.mean()), float(values.std())
+    return out
+
+
+def evaluate_over_seeds(policy, task, *, seeds, n_episodes: int, device="cpu", progress: bool = True,
+                        **sampling) -> tuple[dict, list[dict], list[RolloutResult]]:
+    """Every seed in ``seeds``: (summary with the sampling actually used, per-seed metrics, results)."""
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        raise ValueError("seeds is empty: give at least one evaluation seed")
+    per_seed, results = [], []
+    nfe = fresh_plan_nfe(policy, sampling.get("nfe"), sampling.get("fresh_start"))
+    for seed in tqdm(seeds, desc=f"eval nfe={nfe}", mininterval=2.0, disable=not progress):
+        res = evaluate_policy(policy, task, n_episodes=n_episodes, seed=seed, device=device, **sampling)
+        per_seed.append(res.metrics(task.n_modes) | {"seed": seed})
+        results.append(res)
+    n_action_steps = int(sampling.get("n_action_steps") or policy.n_action_steps)
+    summary = summarise(per_seed, ("success_rate", "task_entropy", "mean_episode_length") + tuple(f"{k}_rate" for k in task.failure_keys))
+    summary |= {"nfe": nfe, "sampler": sampling.get("sampler", "ancestral"), "warm_start": sampling.get("warm_start"),
+                "fresh_start": sampling.get("fresh_start"), "n_action_steps": n_action_steps,
+                "n_episodes": int(n_episodes), "seeds": seeds,
+                "clipped_actions": int(sum(m["clipped_actions"] for m in per_seed))}
+    return summary, per_seed, results

@@ -1,0 +1,139 @@
+"""Inference steps: observation normalisation, expert selection and chunk sampling.
+
+With the training pipeline's ``ConceptPrior`` and ``Router`` they make the inference policy:
+
+    observation -> ObservationInputs obs_norm
+                -> ConceptPrior      concept_probs, concept_confidence, struct_prior
+                -> Router            router_logits, router_probs
+                -> ExpertSelector    expert_index [B, k], expert_weights [B, k]
+                -> ChunkSampler      action_plan [B, H, A] (raw units)
+
+``ChunkSampler`` also serves policies without routing (the teacher, VDD): it then reads only the
+observation (and ``warm_chunk`` for a warm-started replan).
+"""
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule, TensorDictModuleBase
+from torch import nn
+
+from corde_rl.diffusion import SAMPLERS
+
+
+class _NormaliseObservation(nn.Module):
+    def __init__(self, policy):
+        super().__init__()
+        self._policy = [policy]  # not a submodule: the policy owns its normaliser
+
+    def forward(self, observation):
+        policy = self._policy[0]
+        policy.check_observation(observation)
+        return policy.obs_normalizer.normalize(observation)
+
+
+class ObservationInputs(TensorDictModule):
+    """observation (raw history [B, n_obs, O]) -> obs_norm, with ``policy``'s normaliser."""
+
+    def __init__(self, policy, in_keys=("observation",), out_keys=("obs_norm",)):
+        super().__init__(_NormaliseObservation(policy), in_keys=list(in_keys), out_keys=list(out_keys))
+
+
+class _Select(nn.Module):
+    def __init__(self, beta: float, top_k: int):
+        super().__init__()
+        if beta < 0:
+            raise ValueError(f"beta must be >= 0, got {beta}")
+        if top_k < 1:
+            raise ValueError(f"top_k must be >= 1, got {top_k}")
+        self.beta, self.top_k = float(beta), int(top_k)
+
+    def forward(self, router_logits, struct_prior):
+        if self.top_k > router_logits.shape[-1]:
+            raise ValueError(f"top_k={self.top_k} exceeds the K={router_logits.shape[-1]} experts")
+        tiny = torch.finfo(router_logits.dtype).tiny
+        probs = torch.softmax(router_logits + self.beta * torch.log(struct_prior.clamp_min(tiny)), -1)
+        weights, index = probs.topk(self.top_k, dim=-1)
+        return index, weights / weights.sum(-1, keepdim=True)
+
+
+class ExpertSelector(TensorDictModule):
+    """router_logits, struct_prior -> expert_index [B, k], expert_weights [B, k] (paper Alg. 2):
+    the top-k of softmax(h + beta log p_struct), weights renormalised over the k."""
+
+    def __init__(self, beta: float = 1.0, top_k: int = 1, in_keys=("router_logits", "struct_prior"),
+                 out_keys=("expert_index", "expert_weights")):
+        super().__init__(_Select(beta, top_k), in_keys=list(in_keys), out_keys=list(out_keys))
+
+    @property
+    def beta(self) -> float:
+        return self.module.beta
+
+    @beta.setter
+    def beta(self, value: float) -> None:
+        if value < 0:
+            raise ValueError(f"beta must be >= 0, got {value}")
+        self.module.beta = float(value)
+
+    @property
+    def top_k(self) -> int:
+        return self.module.top_k
+
+
+def check_fraction(value, what: str):
+    if value is not None and not 0.0 < float(value) <= 1.0:
+        raise ValueError(f"{what} must be in (0, 1] or None, got {value}")
+    return None if value is None else float(value)
+
+
+class ChunkSampler(TensorDictModuleBase):
+    """observation [, warm_chunk] [, expert_index, expert_weights] -> action_plan [B, H, A].
+
+    ``policy.sample_chunk(observation, **sampling)`` draws the plan (``policy.sample_routed`` with
+    ``routed=True``, for the selected experts). ``nfe``: denoising steps (None: the whole chain);
+    ``fresh_start``: the noise level a plan without a warm chunk starts from; ``warm_start``: the
+    level a ``warm_chunk`` (the rest of the previous plan, when the actor passes one) is noised to.
+    The random generator is this module's own; ``manual_seed`` makes a rollout reproducible.
+    """
+
+    def __init__(self, policy, *, nfe: int | None = None, sampler: str = "ancestral", fresh_start: float | None = None,
+                 warm_start: float | None = None, routed: bool = False, observation_key="observation",
+                 plan_key="action_plan"):
+        super().__init__()
+        if nfe is not None and int(nfe) < 1:
+            raise ValueError(f"nfe must be >= 1 or None (the whole chain), got {nfe}")
+        if sampler not in SAMPLERS:
+            raise ValueError(f"sampler must be one of {SAMPLERS}, got '{sampler}'")
+        self.policy = policy
+        self.nfe, self.sampler = None if nfe is None else int(nfe), sampler
+        self.fresh_start = check_fraction(fresh_start, "fresh_start")
+        self.warm_start = check_fraction(warm_start, "warm_start")
+        self.routed, self.observation_key, self.plan_key = routed, observation_key, plan_key
+        self.in_keys = [observation_key] + (["expert_index", "expert_weights"] if routed else [])
+        self.out_keys = [plan_key]
+        self._seed, self._generator = None, None
+
+    def manual_seed(self, seed: int | None) -> None:
+        self._seed, self._generator = seed, None
+
+    def _generator_on(self, device) -> torch.Generator | None:
+        if self._seed is None:
+            return None
+        if self._generator is None or self._generator.device != torch.device(device):
+            self._generator = torch.Generator(device=device).manual_seed(int(self._seed))
+        return self._generator
+
+    def sampling(self, device, warm: bool) -> dict:
+        return dict(nfe=self.nfe, sampler=self.sampler, generator=self._generator_on(device),
+                    warm_start=self.warm_start if warm else None, fresh_start=self.fresh_start)
+
+    @torch.no_grad()
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        obs = td.get(self.observation_key)
+        warm = td.get("warm_chunk", None)
+        if warm is not None and self.warm_start is None:
+            raise ValueError("a warm_chunk was passed but this sampler has warm_start=None")
+        kwargs = self.sampling(obs.device, warm is not None) | {"warm_chunk": warm}
+        if self.routed:
+            plan = self.policy.sample_routed(obs, td.get("expert_index"), td.get("expert_weights"), **kwargs)
+        else:
+            plan = self.policy.sample_chunk(obs, **kwargs)
+        return td.set(self.plan_key, plan)

@@ -1,0 +1,93 @@
+"""The task layer's contract: what corde_rl knows of a task, and nothing else does.
+
+A ``Task`` names its observation and action sizes, builds its natively batched TorchRL env,
+optionally generates scripted demonstrations, and defines its behaviour modes, analysis-only
+phases and picture hooks. Everything outside ``corde_rl.tasks`` reaches a task through this
+interface (``get_task(name, **env_settings)``), never by name.
+
+Env contract (what generic evaluation reads): the env is batched (``batch_size [N]``), writes
+``observation`` [N, obs_dim], ``done`` / ``terminated`` / ``truncated`` and ``success`` [N, 1]
+(bool); optionally ``mode`` [N] (int64, -1 while undetermined) and the boolean flags named in
+``failure_keys`` (for example ``collision``) and ``action_clipped``.
+"""
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+from torchrl.envs import EnvBase
+
+
+class Task:
+    """Subclasses set the class attributes and implement ``make_env`` (and, to be distilled from
+    scripted demonstrations, ``demonstrations``)."""
+
+    name: ClassVar[str]
+    obs_dim: ClassVar[int]
+    action_dim: ClassVar[int]
+    n_modes: ClassVar[int | None] = None  # behaviour modes an episode can show (task entropy); None: none
+    n_phases: ClassVar[int | None] = None  # analysis-only stage labels (``phase``); None: none
+    failure_keys: ClassVar[tuple[str, ...]] = ()  # boolean env outputs reported as failure rates
+    default_settings: ClassVar[dict] = {}  # env settings (the config's env.*) and their defaults
+    demo_defaults: ClassVar[dict] = {}  # demonstrator settings (the config's task.demo.*) and their defaults
+    title: ClassVar[str] = ""  # the name in reports (default: ``name``)
+    paper_figures: ClassVar[dict] = {}  # method -> (success, task entropy) as the CoRDE paper prints them
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if not cls.__dict__.get("title"):
+            cls.title = getattr(cls, "name", cls.__name__)
+
+    def __init__(self, **settings):
+        unknown = sorted(set(settings) - set(self.default_settings))
+        if unknown:
+            raise ValueError(f"env.{unknown[0]} is not a setting of task '{self.name}'; "
+                             f"its settings are {sorted(self.default_settings)}")
+        self.settings = {**self.default_settings, **settings}
+
+    @property
+    def max_steps(self) -> int:
+        """Steps after which an episode is truncated (what evaluation budgets per episode)."""
+        return int(self.settings["max_steps"])
+
+    def make_env(self, num_envs: int = 1, device="cpu", seed: int | None = None) -> EnvBase:
+        """The batched TorchRL env with this task's settings (no policy transforms)."""
+        raise NotImplementedError
+
+    def demonstrations(self, n_demos: int, seed: int, progress=None, **demo_settings) -> list[dict]:
+        """Scripted demonstrations: dicts with ``observation`` [T, O], ``action`` [T, A] and optional
+        labels ``phase`` [T] and ``mode`` (int), kept for analysis only. Only successes are returned."""
+        raise NotImplementedError(f"task '{self.name}' has no scripted demonstrator")
+
+    def check_demo_settings(self, demo_settings: dict) -> dict:
+        unknown = sorted(set(demo_settings) - set(self.demo_defaults))
+        if unknown:
+            raise ValueError(f"task.demo.{unknown[0]} is not a demonstrator setting of task '{self.name}'; "
+                             f"its settings are {sorted(self.demo_defaults)}")
+        return {**self.demo_defaults, **demo_settings}
+
+    def fingerprint(self) -> str:
+        """Text that changes when the task's dynamics change (its scene): part of every cache key."""
+        return self.name
+
+    # analysis and pictures (hooks; the defaults do without)
+    def trajectory(self, observation: np.ndarray) -> np.ndarray | None:
+        """[T, obs_dim] raw observations -> [T, 2] points to draw (None: no path pictures)."""
+        return None
+
+    def progress(self, observation: np.ndarray) -> np.ndarray:
+        """[T, obs_dim] -> [T] progress through the task (the x axis of expert-usage plots); default: the step."""
+        return np.arange(len(observation), dtype=float)
+
+    progress_label: ClassVar[str] = "step of the episode"
+
+    def phase(self, observation: np.ndarray) -> np.ndarray | None:
+        """[T, obs_dim] -> [T] the demonstrator's stage of each step (analysis only), or None."""
+        return None
+
+    def oracle_concepts(self):
+        """A concept encoder that returns the true phase (an upper reference), or None."""
+        return None
+
+    def draw_scene(self, ax) -> None:
+        """Draws the task's static scene under trajectory pictures."""

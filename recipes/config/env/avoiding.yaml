@@ -1,3 +1,0 @@
-name: avoiding
-max_steps: 150
-action_limit: 0.02

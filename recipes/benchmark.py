@@ -20,7 +20,8 @@ from omegaconf import DictConfig, OmegaConf
 from corde_rl.benchmark.cells import make_cells, read_cell, run_missing
 from corde_rl.benchmark.report import write_report
 from corde_rl.builders import Builder, make_task, start_run
-from corde_rl.evaluation.seeds import SAMPLING_KEYS, evaluate_over_seeds
+from corde_rl.evaluation.seeds import SAMPLING_KEYS, actor_and_env, evaluate_over_seeds
+from corde_rl.evaluation.timing import timed_evaluate
 from corde_rl.nets.lora_experts import LoRAExperts
 from corde_rl.utils.cache import config_hash
 from corde_rl.utils.checkpoint import load_checkpoint
@@ -111,6 +112,28 @@ def time_policy(name: str, policy, cfg: DictConfig, device, nfes, eval_cfg, samp
     return metrics, rows
 
 
+def step_costs(name: str, policy, sampling: dict, cfg: DictConfig, device) -> dict:
+    """Whole rollouts at the policy's own execution scheme: ms per control step of the policy's compute,
+    the simulator, the collector's rest and the loop (median over rounds), per number of envs."""
+    task, lat = make_task(cfg), cfg.latency
+    out = {}
+    for n in lat.rollout_envs:
+        runs = []
+        for seed in range(int(lat.rollout_rounds)):
+            actor, env = actor_and_env(policy, task, n_episodes=int(n), seed=seed, device=device, **sampling)
+            result, cost = timed_evaluate(actor, env, max_steps=task.max_steps, seed=seed,
+                                          failure_keys=task.failure_keys, device=device)
+            runs.append(cost | result.metrics(task.n_modes))
+        for part in ("policy", "simulator", "collector", "loop"):
+            out[f"{part}_ms_per_step_{name}_b{n}"] = statistics.median(r[f"{part}_ms_per_step"] for r in runs)
+        out[f"rollout_success_rate_{name}_b{n}"] = statistics.mean(r["success_rate"] for r in runs)
+    first = lat.rollout_envs[0]
+    out[f"latency_ms_per_step_{name}"] = out[f"policy_ms_per_step_{name}_b{first}"]
+    out[f"loop_ms_per_step_{name}"] = out[f"loop_ms_per_step_{name}_b{first}"]
+    out[f"scheme_{name}"] = {k: v for k, v in sampling.items()}
+    return out
+
+
 def latency_part(cfg: DictConfig, device) -> dict:
     fill_checkpoints(cfg)
     policy = load_teacher(cfg, device)
@@ -123,6 +146,9 @@ def latency_part(cfg: DictConfig, device) -> dict:
     timed, rows = time_policy("teacher", policy, cfg, device, cfg.latency.nfes, cfg.eval if cfg.checkpoint else None,
                               {"sampler": cfg.eval.sampler})
     metrics |= timed
+    teacher_scheme = {k: cfg.eval.get(k) for k in SAMPLING_KEYS}
+    if cfg.latency.rollouts:
+        metrics |= step_costs("teacher", policy, teacher_scheme, cfg, device)
     tables = {"teacher": rows}
     if cfg.corde_checkpoint:  # timed in this same process, so the ratios below compare like with like
         corde, payload = load_checkpoint(cfg.corde_checkpoint, map_location=device)
@@ -132,6 +158,13 @@ def latency_part(cfg: DictConfig, device) -> dict:
                                              {"sampler": own.get("sampler", "ddim"),
                                               "fresh_start": own.get("fresh_start")})
         metrics |= timed
+        if cfg.latency.rollouts:
+            metrics |= step_costs("corde", corde, teacher_scheme | {k: own.get(k) for k in SAMPLING_KEYS if k in own},
+                                  cfg, device)
+            metrics["teacher_over_corde_policy_ms_per_step"] = (metrics["latency_ms_per_step_teacher"]
+                                                               / metrics["latency_ms_per_step_corde"])
+            metrics["teacher_over_corde_loop_ms_per_step"] = (metrics["loop_ms_per_step_teacher"]
+                                                             / metrics["loop_ms_per_step_corde"])
         for b in cfg.latency.batch_sizes:
             metrics[f"teacher_nfe64_over_corde_nfe1_b{b}"] = (metrics.get(f"latency_ms_teacher_nfe64_b{b}", float("nan"))
                                                               / metrics[f"latency_ms_corde_nfe1_b{b}"])
@@ -140,6 +173,8 @@ def latency_part(cfg: DictConfig, device) -> dict:
         vdd_eval = OmegaConf.merge(cfg.eval, {"warm_start": None, "nfe": 1})
         timed, tables["vdd"] = time_policy("vdd", vdd.eval(), cfg, device, [1], vdd_eval, {})
         metrics |= timed | {"latency_ms_vdd": timed["latency_ms_vdd_nfe1"]}
+        if cfg.latency.rollouts:
+            metrics |= step_costs("vdd", vdd.eval(), teacher_scheme | {"nfe": 1, "warm_start": None}, cfg, device)
     metrics["tables"] = tables
     record = Path(cfg.cache_dir) / LATENCY_RECORD
     record.parent.mkdir(parents=True, exist_ok=True)
@@ -149,7 +184,15 @@ def latency_part(cfg: DictConfig, device) -> dict:
               f"{metrics['threads']} threads):")
         for row in table:
             print("  " + "  ".join(f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()))
-    for key in sorted(k for k in metrics if k.startswith("teacher_nfe64_over")):
+    for name in tables:
+        if f"loop_ms_per_step_{name}" in metrics:
+            print(f"{name} per control step at its own scheme {metrics[f'scheme_{name}']} (ms, median of "
+                  f"{cfg.latency.rollout_rounds} rollouts):")
+            for n in cfg.latency.rollout_envs:
+                print(f"  {n} envs: " + "  ".join(f"{part}={metrics[f'{part}_ms_per_step_{name}_b{n}']:.3f}"
+                                                   for part in ("policy", "simulator", "collector", "loop"))
+                      + f"  success={metrics[f'rollout_success_rate_{name}_b{n}']:.2f}")
+    for key in sorted(k for k in metrics if k.startswith(("teacher_nfe64_over", "teacher_over_corde"))):
         print(f"{key}: {metrics[key]:.1f}")
     return metrics
 

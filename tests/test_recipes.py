@@ -42,7 +42,8 @@ def test_train_teacher_smoke_writes_checkpoint_metrics_and_plot(teacher_run):
     for key in ("success_rate", "task_entropy", "n_episodes", "nfe", "seed", "success_rate_std",
                 "demo_modes_present", "demo_mode_entropy", "clipped_actions"):
         assert key in metrics, key
-    assert 0.0 <= metrics["success_rate"] <= 1.0
+    per_seed = metrics["per_seed"][0]
+    assert metrics["success_rate"] == per_seed["success_rate"] and per_seed["n_episodes"] == 8
     assert metrics["n_episodes"] == 8 and metrics["demo_modes_present"] == 24
     assert (run_dir / "teacher.pt").exists() and (run_dir / "rollouts.png").stat().st_size > 1000
     csvs = list((run_dir / "logs").rglob("*.csv"))
@@ -82,6 +83,10 @@ def test_latency_benchmark(teacher_run):
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["latency_ms_teacher_nfe8_b64"] > metrics["latency_ms_teacher_nfe1_b1"] > 0
     assert "teacher_nfe8_success_rate" in metrics
+    for n in (1, 64):  # whole rollouts at the teacher's own scheme: the parts add up to the loop
+        parts = sum(metrics[f"{part}_ms_per_step_teacher_b{n}"] for part in ("policy", "simulator", "collector"))
+        assert parts == pytest.approx(metrics[f"loop_ms_per_step_teacher_b{n}"], rel=0.05)
+    assert metrics["scheme_teacher"]["n_action_steps"] is None and metrics["scheme_teacher"]["warm_start"] == 0.3
 
 
 def lora_parameter_count(d_model: int, n_layers: int, n_experts: int, rank: int) -> int:
@@ -117,6 +122,9 @@ def test_distill_corde_smoke_reuses_cached_demos_and_teacher(teacher_run):
                "latency.warmup=1", "latency.nfes=[1,64]", "latency.corde_nfes=[1,2]", f"hydra.run.dir={out}")
     bench = json.loads((out / "metrics.json").read_text())
     assert bench["teacher_nfe64_over_corde_nfe1_b1"] > 1 and "corde_nfe2_success_rate" in bench
+    assert bench["scheme_corde"]["n_action_steps"] == 1 and bench["scheme_corde"]["warm_start"] == 0.2
+    assert bench["teacher_over_corde_policy_ms_per_step"] == pytest.approx(
+        bench["latency_ms_per_step_teacher"] / bench["latency_ms_per_step_corde"])
     # evaluate.py takes CoRDE's own sampling from its checkpoint; the command line still wins
     for name, extra in (("eval_corde", ()), ("eval_corde_nfe2", ("eval.nfe=2",))):
         run_recipe("evaluate", f"checkpoint={base / 'corde' / 'corde.pt'}", "budget=smoke", *extra,
@@ -142,7 +150,8 @@ def test_experts_benchmark_and_corde_checkpoint_evaluation(teacher_run):
                "latency.repeats=2", "latency.warmup=1", f"hydra.run.dir={out}")
     metrics = json.loads((out / "metrics.json").read_text())
     for b in (1, 64):
-        assert metrics[f"loop_over_ensemble_b{b}"] > 0 and metrics[f"merged_over_teacher_b{b}"] > 0
+        assert metrics[f"loop_over_ensemble_b{b}"] == pytest.approx(metrics[f"loop_b{b}"] / metrics[f"ensemble_b{b}"])
+        assert metrics[f"merged_over_teacher_b{b}"] == pytest.approx(metrics[f"merged_top1_b{b}"] / metrics[f"teacher_b{b}"])
 
 
 def test_train_concepts_reports_nmi_for_each_kind(teacher_run):
@@ -221,7 +230,8 @@ def test_the_second_task_trains_and_evaluates_through_the_same_recipes(tmp_path)
     corde = json.loads((tmp_path / "corde" / "metrics.json").read_text())
     assert corde["task"] == "reach" and corde["n_episodes"] == 8 and corde["mean_episode_length"] <= 30
     assert corde["fingerprints"]["teacher"] == teacher["fingerprints"]["teacher"]  # the same cached teacher
-    assert corde["rollout_routing"]["stage_nmi"] >= 0 and (tmp_path / "corde" / "rollouts_by_expert.png").exists()
+    assert len(corde["rollout_routing"]["usage"]) == 8 and (tmp_path / "corde" / "rollouts_by_expert.png").exists()
+    assert sum(corde["rollout_routing"]["usage"]) == pytest.approx(1.0)
 
 
 @pytest.mark.parametrize("recipe", ["train_teacher", "distill_corde", "distill_vdd", "evaluate", "make_demos",

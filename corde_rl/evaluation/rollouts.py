@@ -80,12 +80,13 @@ def score_first_episodes(batch, success_key="success", failure_keys=()) -> Rollo
 
 
 def evaluate(actor, env, *, max_steps: int, seed: int | None = None, success_key="success", failure_keys=(),
-             device=None) -> RolloutResult:
+             device=None, on_start=None) -> RolloutResult:
     """Runs one episode in every env of the batched ``env`` (batch_size [N]) with ``actor`` and scores it.
 
     ``env`` must carry an ``InitTracker`` and the observation history the policy reads
     (``corde_rl.envs.policy_env``); the actor's chunk primer is added when missing. ``seed`` seeds
-    the env and the actor's samplers, so a rerun gives the same episodes.
+    the env and the actor's samplers, so a rerun gives the same episodes. ``on_start()`` is called
+    when the collector is built, just before the timed collection (``result.seconds``) begins.
     """
     if len(env.batch_size) != 1:
         raise ValueError(f"evaluate needs a batched env with batch_size [N], got {list(env.batch_size)}")
@@ -98,6 +99,8 @@ def evaluate(actor, env, *, max_steps: int, seed: int | None = None, success_key
     frames = env.batch_size[0] * max_steps
     collector = Collector(env, actor, frames_per_batch=frames, total_frames=frames, device=device or env.device,
                           trust_policy=True)
+    if on_start is not None:
+        on_start()
     start = time.perf_counter()
     batch = next(iter(collector))
     seconds = time.perf_counter() - start

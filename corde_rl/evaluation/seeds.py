@@ -20,17 +20,22 @@ def fresh_plan_nfe(policy, nfe: int | None, fresh_start: float | None) -> int:
     return steps if nfe is None else min(int(nfe), steps)
 
 
-def evaluate_policy(policy, task, *, n_episodes: int, seed: int, device="cpu", **sampling) -> RolloutResult:
-    """``n_episodes`` batched episodes of ``policy`` on ``task``'s env (``sampling``: ``SAMPLING_KEYS``)."""
+def actor_and_env(policy, task, *, n_episodes: int, seed: int, device="cpu", **sampling):
+    """``make_actor(policy, ...)`` at ``sampling`` (``SAMPLING_KEYS``) and ``task``'s env with ``n_episodes``
+    parallel episodes, fitted to the policy (``policy_env``)."""
     unknown = sorted(set(sampling) - set(SAMPLING_KEYS))
     if unknown:
         raise TypeError(f"unknown sampling settings {unknown}; known: {list(SAMPLING_KEYS)}")
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
-    policy = policy.to(device).eval()
     n_action_steps = sampling.pop("n_action_steps", None)
-    actor = make_actor(policy, n_action_steps, **{k: v for k, v in sampling.items() if v is not None})
-    env = policy_env(task.make_env(n_episodes, device=device, seed=seed), policy.n_obs_steps)
+    actor = make_actor(policy.to(device).eval(), n_action_steps, **{k: v for k, v in sampling.items() if v is not None})
+    return actor, policy_env(task.make_env(n_episodes, device=device, seed=seed), policy.n_obs_steps)
+
+
+def evaluate_policy(policy, task, *, n_episodes: int, seed: int, device="cpu", **sampling) -> RolloutResult:
+    """``n_episodes`` batched episodes of ``policy`` on ``task``'s env (``sampling``: ``SAMPLING_KEYS``)."""
+    actor, env = actor_and_env(policy, task, n_episodes=n_episodes, seed=seed, device=device, **sampling)
     return evaluate(actor, env, max_steps=task.max_steps, seed=seed, failure_keys=task.failure_keys)
 
 

@@ -27,6 +27,9 @@ latency:
   warmup: 3
   rounds: 5           # each latency: the median of 5 rounds of `repeats` calls
   quality: true       # also evaluate success / entropy at each NFE (needs a checkpoint)
+  rollouts: true      # whole rollouts at each policy's own scheme: ms per control step (policy, simulator, collector)
+  rollout_envs: [1, 64]
+  rollout_rounds: 3   # rollouts per number of envs (seeds 0..n-1); the median is reported
 experts_bench:        # part=experts: the LoRA ensemble of distill/corde.yaml's size
   n_experts: 8
   rank: 3

@@ -253,7 +253,8 @@ class Builder:
         """CoRDE's own inference settings from ``cfg.distill`` (what a corde.pt carries in ``extra.eval``)."""
         e = self.cfg.distill.eval
         return {"nfe": int(e.nfe), "sampler": str(e.sampler), "fresh_start": float(self.cfg.distill.fresh_start),
-                "warm_start": e.get("warm_start"), "n_action_steps": e.get("n_action_steps")}
+                "warm_start": e.get("warm_start"), "refine_start": e.get("refine_start"),
+                "n_action_steps": e.get("n_action_steps")}
 
     # VDD
     def vdd(self, teacher=None, retrain: bool = False):
@@ -286,7 +287,8 @@ class Builder:
         """The teacher's sampling from ``cfg.eval`` (``overrides``: e.g. ``corde_sampling()``, non-null keys win)."""
         e = self.cfg.eval
         out = {"nfe": e.nfe, "sampler": str(e.sampler), "warm_start": e.get("warm_start"),
-               "fresh_start": e.get("fresh_start"), "n_action_steps": e.get("n_action_steps")}
+               "fresh_start": e.get("fresh_start"), "refine_start": e.get("refine_start"),
+               "n_action_steps": e.get("n_action_steps")}
         return out | {k: v for k, v in (overrides or {}).items() if v is not None}
 
     def evaluate(self, policy, sampling: dict | None = None):

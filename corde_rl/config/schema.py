@@ -214,6 +214,7 @@ class EvalConfig(Config):
     warm_start: float | None = 0.3
     n_action_steps: int | None = None
     fresh_start: float | None = None
+    refine_start: float | None = None
 
     def check(self) -> None:
         positive(self, "n_episodes")
@@ -223,6 +224,7 @@ class EvalConfig(Config):
         fraction(self, "warm_start", null="every plan from noise")
         at_least(self, "n_action_steps", low=1, null="data.n_action_steps")
         fraction(self, "fresh_start", null="the last step")
+        fraction(self, "refine_start", null="no refinement")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -234,6 +236,7 @@ class DistillEvalConfig(Config):
     nfe: int = 1
     sampler: str = "ddim"
     n_action_steps: int | None = 1
+    refine_start: float | None = None
     warm_start: float | None = 0.2
     nfe_sweep: tuple[int, ...] = ()
 
@@ -242,6 +245,7 @@ class DistillEvalConfig(Config):
         one_of(self, "sampler", SAMPLERS)
         at_least(self, "n_action_steps", low=1, null="eval.n_action_steps")
         fraction(self, "warm_start", null="eval.warm_start")
+        fraction(self, "refine_start", null="eval.refine_start")
         need(self, "nfe_sweep", min(self.nfe_sweep, default=1) >= 1, "every entry must be an integer >= 1")
 
 

@@ -6,18 +6,18 @@ from corde_rl.envs.transforms import policy_env
 from corde_rl.evaluation.rollouts import RolloutResult, evaluate
 from corde_rl.policies.actor import make_actor
 
-SAMPLING_KEYS = ("nfe", "sampler", "fresh_start", "warm_start", "n_action_steps")
+SAMPLING_KEYS = ("nfe", "sampler", "fresh_start", "warm_start", "refine_start", "n_action_steps")
 
 
-def fresh_plan_nfe(policy, nfe: int | None, fresh_start: float | None) -> int:
-    """The denoising steps a fresh plan really takes (the chain below its start), 1 for VDD."""
+def fresh_plan_nfe(policy, nfe: int | None, fresh_start: float | None, refine_start: float | None = None) -> int:
+    """The network calls a fresh plan really takes (the chain below its start, + 1 to refine), 1 for VDD."""
     schedule = getattr(getattr(policy, "teacher", policy), "schedule", None)
     if schedule is None:
         return 1
     steps = schedule.num_steps
     if fresh_start is not None:
         steps = getattr(policy, "teacher", policy).start_step(fresh_start, "fresh_start") + 1
-    return steps if nfe is None else min(int(nfe), steps)
+    return (steps if nfe is None else min(int(nfe), steps)) + (refine_start is not None)
 
 
 def actor_and_env(policy, task, *, n_episodes: int, seed: int, device="cpu", **sampling):
@@ -55,7 +55,7 @@ def evaluate_over_seeds(policy, task, *, seeds, n_episodes: int, device="cpu", p
     if not seeds:
         raise ValueError("seeds is empty: give at least one evaluation seed")
     per_seed, results = [], []
-    nfe = fresh_plan_nfe(policy, sampling.get("nfe"), sampling.get("fresh_start"))
+    nfe = fresh_plan_nfe(policy, sampling.get("nfe"), sampling.get("fresh_start"), sampling.get("refine_start"))
     for seed in tqdm(seeds, desc=f"eval nfe={nfe}", mininterval=2.0, disable=not progress):
         res = evaluate_policy(policy, task, n_episodes=n_episodes, seed=seed, device=device, **sampling)
         per_seed.append(res.metrics(task.n_modes) | {"seed": seed})
@@ -63,7 +63,8 @@ def evaluate_over_seeds(policy, task, *, seeds, n_episodes: int, device="cpu", p
     n_action_steps = int(sampling.get("n_action_steps") or policy.n_action_steps)
     summary = summarise(per_seed, ("success_rate", "task_entropy", "mean_episode_length") + tuple(f"{k}_rate" for k in task.failure_keys))
     summary |= {"nfe": nfe, "sampler": sampling.get("sampler", "ancestral"), "warm_start": sampling.get("warm_start"),
-                "fresh_start": sampling.get("fresh_start"), "n_action_steps": n_action_steps,
+                "fresh_start": sampling.get("fresh_start"), "refine_start": sampling.get("refine_start"),
+                "n_action_steps": n_action_steps,
                 "n_episodes": int(n_episodes), "seeds": seeds,
                 "clipped_actions": int(sum(m["clipped_actions"] for m in per_seed))}
     return summary, per_seed, results

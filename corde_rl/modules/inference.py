@@ -90,13 +90,15 @@ class ChunkSampler(TensorDictModuleBase):
     ``policy.sample_chunk(observation, **sampling)`` draws the plan (``policy.sample_routed`` with
     ``routed=True``, for the selected experts). ``nfe``: denoising steps (None: the whole chain);
     ``fresh_start``: the noise level a plan without a warm chunk starts from; ``warm_start``: the
-    level a ``warm_chunk`` (the rest of the previous plan, when the actor passes one) is noised to.
+    level a ``warm_chunk`` (the rest of the previous plan, when the actor passes one) is noised to;
+    ``refine_start``: one more call that re-noises the new plan to that level with fresh noise and
+    jumps back (consistency-style two-step sampling: one extra network call per plan).
     The random generator is this module's own; ``manual_seed`` makes a rollout reproducible.
     """
 
     def __init__(self, policy, *, nfe: int | None = None, sampler: str = "ancestral", fresh_start: float | None = None,
-                 warm_start: float | None = None, routed: bool = False, observation_key="observation",
-                 plan_key="action_plan"):
+                 warm_start: float | None = None, refine_start: float | None = None, routed: bool = False,
+                 observation_key="observation", plan_key="action_plan"):
         super().__init__()
         if nfe is not None and int(nfe) < 1:
             raise ValueError(f"nfe must be >= 1 or None (the whole chain), got {nfe}")
@@ -106,6 +108,7 @@ class ChunkSampler(TensorDictModuleBase):
         self.nfe, self.sampler = None if nfe is None else int(nfe), sampler
         self.fresh_start = check_fraction(fresh_start, "fresh_start")
         self.warm_start = check_fraction(warm_start, "warm_start")
+        self.refine_start = check_fraction(refine_start, "refine_start")
         self.routed, self.observation_key, self.plan_key = routed, observation_key, plan_key
         self.in_keys = [observation_key] + (["expert_index", "expert_weights"] if routed else [])
         self.out_keys = [plan_key]
@@ -131,9 +134,14 @@ class ChunkSampler(TensorDictModuleBase):
         warm = td.get("warm_chunk", None)
         if warm is not None and self.warm_start is None:
             raise ValueError("a warm_chunk was passed but this sampler has warm_start=None")
-        kwargs = self.sampling(obs.device, warm is not None) | {"warm_chunk": warm}
-        if self.routed:
-            plan = self.policy.sample_routed(obs, td.get("expert_index"), td.get("expert_weights"), **kwargs)
-        else:
-            plan = self.policy.sample_chunk(obs, **kwargs)
+        plan = self._draw(td, obs, self.sampling(obs.device, warm is not None) | {"warm_chunk": warm})
+        if self.refine_start is not None:
+            refine = dict(nfe=1, sampler=self.sampler, generator=self._generator_on(obs.device),
+                          warm_start=self.refine_start, fresh_start=None, warm_chunk=plan)
+            plan = self._draw(td, obs, refine)
         return td.set(self.plan_key, plan)
+
+    def _draw(self, td, obs, kwargs):
+        if self.routed:
+            return self.policy.sample_routed(obs, td.get("expert_index"), td.get("expert_weights"), **kwargs)
+        return self.policy.sample_chunk(obs, **kwargs)

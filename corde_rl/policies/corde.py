@@ -101,10 +101,11 @@ class CoRDEPolicy(nn.Module):
         return TensorDictSequential(self.inputs, self.concept_prior, self.router, self.selector)
 
     def make_planner(self, *, nfe: int | None = None, sampler: str = "ancestral", fresh_start: float | None = None,
-                     warm_start: float | None = None) -> TensorDictSequential:
+                     warm_start: float | None = None, refine_start: float | None = None) -> TensorDictSequential:
         """observation [, warm_chunk] -> ... -> action_plan: the routing pipeline and the routed chunk sampler."""
         return TensorDictSequential(*self.routing_pipeline(), ChunkSampler(
-            self, nfe=nfe, sampler=sampler, fresh_start=fresh_start, warm_start=warm_start, routed=True))
+            self, nfe=nfe, sampler=sampler, fresh_start=fresh_start, warm_start=warm_start, refine_start=refine_start,
+            routed=True))
 
     @torch.no_grad()
     def route(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

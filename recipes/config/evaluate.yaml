@@ -10,6 +10,7 @@ defaults:
 checkpoint: ???       # path to a checkpoint written by a training recipe (e.g. RUN_DIR/teacher.pt)
 seed: 0
 device: auto
+progress: true
 
 hydra:
   run:

@@ -40,6 +40,24 @@ def fingerprint_of(kind: str, config, upstream: dict | None = None) -> str:
                         "upstream": dict(sorted((upstream or {}).items()))})
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_abandoned(kind_dir: Path, fingerprint: str) -> None:
+    """Deletes half-built directories of ``fingerprint`` whose builder process is gone (a killed run)."""
+    for stale in kind_dir.glob(f"{fingerprint}.tmp-*"):
+        pid = stale.name.rsplit("-", 1)[-1]
+        if pid.isdigit() and not _alive(int(pid)):
+            shutil.rmtree(stale, ignore_errors=True)
+
+
 def cached(cache_dir: str | Path, kind: str, *, config, build: Callable[[Path], None], upstream: dict | None = None,
            rebuild: bool = False) -> Artefact:
     """The artefact ``kind`` for ``config`` and ``upstream`` ({name: fingerprint}): reused when a finished
@@ -48,6 +66,7 @@ def cached(cache_dir: str | Path, kind: str, *, config, build: Callable[[Path], 
     final = Path(cache_dir) / kind / fingerprint
     if (final / MANIFEST).exists() and not rebuild:
         return Artefact(kind, fingerprint, final, False)
+    remove_abandoned(final.parent, fingerprint)
     tmp = final.with_name(f"{fingerprint}.tmp-{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)

@@ -214,7 +214,8 @@ class Builder:
         d = self.cfg.distill
         return make_corde_pipeline(policy, lambda_max=float(d.lambda_max), lambda_mode=str(d.lambda_mode),
                                    evidence_temperature=float(d.evidence_temperature),
-                                   relative_evidence=bool(d.relative_evidence), target_steps=int(d.target_steps),
+                                   relative_evidence=bool(d.relative_evidence),
+                                   score_evidence=bool(d.score_evidence), target_steps=int(d.target_steps),
                                    fresh_start=float(d.fresh_start), fresh_fraction=float(d.fresh_fraction))
 
     def corde(self, teacher=None, encoder=None, retrain: bool = False):

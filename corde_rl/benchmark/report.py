@@ -12,11 +12,13 @@ from corde_rl.evaluation.rollouts import load_rollouts  # noqa: E402
 
 LABELS = {"diffusion_policy": "Diffusion Policy (teacher)", "vdd": "VDD", "evidence_only": "Distill-MoE (evidence only)",
           "corde": "CoRDE", "identity_pce": "identity P_CE", "fixed_lambda": "fixed lambda",
-          "router_e2e": "router without responsibility supervision", "beta0": "beta = 0 at inference"}
+          "router_e2e": "router without responsibility supervision", "beta0": "beta = 0 at inference",
+          "evidence_only_random_b": "evidence only, random LoRA B", "paper": "the paper's configuration"}
 # the paper's ablation figures (its hardware and data), never ours; per-task figures: Task.paper_figures
 PAPER_PPL = {"corde": 3.6, "identity_pce": 2.3, "fixed_lambda": 1.4, "evidence_only": 2.9, "router_e2e": 1.1}
 MAIN = ("diffusion_policy", "vdd", "evidence_only", "corde")
-ABLATIONS = ("corde", "identity_pce", "fixed_lambda", "evidence_only", "router_e2e", "beta0")
+ABLATIONS = ("corde", "identity_pce", "fixed_lambda", "evidence_only", "evidence_only_random_b", "router_e2e", "beta0",
+             "paper")
 
 
 def by_method(results: dict) -> dict:

@@ -264,6 +264,7 @@ class DistillConfig(Config):
     lambda_mode: str = "confidence"
     evidence_temperature: float = 0.1
     relative_evidence: bool = True
+    score_evidence: bool = False
     steps: int = 2000
     batch_size: int = 64
     lr_experts: float = 3.0e-3
@@ -294,6 +295,8 @@ class DistillConfig(Config):
                      "mapping_alpha", "beta"):
             at_least(self, name, low=0)
         one_of(self, "lambda_mode", LAMBDA_MODES)
+        need(self, "score_evidence", not (self.score_evidence and self.relative_evidence),
+             "needs distill.relative_evidence=false (relative errors are scale-free)")
         one_of(self, "router_target", ROUTER_TARGETS)
         one_of(self, "loss_weighting", LOSS_WEIGHTINGS)
         one_of(self, "mapping_init", MAPPING_INITS)

@@ -20,12 +20,14 @@ from corde_rl.modules.routing import EvidenceScorer, PosteriorFuser
 
 
 def make_corde_pipeline(policy, *, lambda_max: float = 4.0, lambda_mode: str = "confidence",
-                        evidence_temperature: float = 0.1, relative_evidence: bool = False, target_steps: int = 1,
+                        evidence_temperature: float = 0.1, relative_evidence: bool = False,
+                        score_evidence: bool = False, target_steps: int = 1,
                         fresh_start: float | None = None, fresh_fraction: float = 0.0) -> TensorDictSequential:
     """``policy``: a CoRDEPolicy (its teacher, concept prior, router and experts are used as they are).
 
     Timesteps are drawn below the fresh-plan start step (the whole chain without ``fresh_start``);
     ``fresh_fraction`` of the rows start from pure noise at that step, as fresh plans do at inference.
+    ``score_evidence``: the evidence in the paper's score units (errors / sigma_t^2, summed over entries).
     """
     teacher = policy.teacher
     fresh_step = None if fresh_start is None else teacher.start_step(float(fresh_start), "fresh_start")
@@ -37,6 +39,6 @@ def make_corde_pipeline(policy, *, lambda_max: float = 4.0, lambda_mode: str = "
         NoisingStep(teacher, t_range=t_range, fresh_step=fresh_step, fresh_fraction=fresh_fraction),
         TeacherEps(teacher, target_steps),
         LoRAExpertEnsemble(policy.experts),
-        EvidenceScorer(evidence_temperature, relative_evidence),
+        EvidenceScorer(evidence_temperature, relative_evidence, teacher.schedule if score_evidence else None),
         PosteriorFuser(lambda_max, lambda_mode),
     )

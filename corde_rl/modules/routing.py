@@ -29,23 +29,30 @@ class Router(TensorDictModule):
 
 
 class EvidenceNet(nn.Module):
-    def __init__(self, temperature: float = 0.1, relative: bool = False):
+    """``schedule`` given: errors in score units (the paper's), which also reads the timestep."""
+
+    def __init__(self, temperature: float = 0.1, relative: bool = False, schedule=None):
         super().__init__()
         if temperature <= 0:
             raise ValueError(f"the evidence temperature must be > 0, got {temperature}")
-        self.temperature, self.relative = temperature, relative
+        if relative and schedule is not None:
+            raise ValueError("relative evidence is scale-free: score units (a schedule) would change nothing")
+        self.temperature, self.relative, self.schedule = temperature, relative, schedule
 
-    def forward(self, teacher_eps, expert_eps, router_probs):
+    def forward(self, teacher_eps, expert_eps, router_probs, timestep=None):
+        noise_var = None if self.schedule is None else 1 - self.schedule.alpha_bar(timestep)
         return log_evidence(teacher_eps.detach(), expert_eps.detach(), router_probs=router_probs.detach(),
-                            temperature=self.temperature, relative=self.relative)
+                            temperature=self.temperature, relative=self.relative, noise_var=noise_var)
 
 
 class EvidenceScorer(TensorDictModule):
-    """teacher_eps, expert_eps, router_probs -> log_evidence [B, K] (normalised, no gradient)."""
+    """teacher_eps, expert_eps, router_probs (, timestep in score units) -> log_evidence [B, K]
+    (normalised, no gradient). ``score_schedule``: the noise schedule, for the paper's score units."""
 
-    def __init__(self, temperature: float = 0.1, relative: bool = False,
+    def __init__(self, temperature: float = 0.1, relative: bool = False, score_schedule=None,
                  in_keys=("teacher_eps", "expert_eps", "router_probs"), out_keys=("log_evidence",)):
-        super().__init__(EvidenceNet(temperature, relative), in_keys=list(in_keys), out_keys=list(out_keys))
+        keys = list(in_keys) + (["timestep"] if score_schedule is not None else [])
+        super().__init__(EvidenceNet(temperature, relative, score_schedule), in_keys=keys, out_keys=list(out_keys))
 
 
 class PosteriorNet(nn.Module):

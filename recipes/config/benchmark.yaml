@@ -60,3 +60,5 @@ table:                # part=table: each method at each seed, one cell each, cac
     fixed_lambda: {recipe: distill_corde, overrides: [distill=fixed_lambda]}
     router_e2e: {recipe: distill_corde, overrides: [distill=router_e2e]}
     beta0: {recipe: distill_corde, overrides: [distill=beta0]}
+    evidence_only_random_b: {recipe: distill_corde, overrides: [distill=evidence_only_random_b]}
+    paper: {recipe: distill_corde, overrides: [distill=paper]}

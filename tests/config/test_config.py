@@ -219,3 +219,15 @@ def test_dataclasses_check_on_construction_and_are_frozen_keyword_only():
     with pytest.raises(TypeError):
         LoggerConfig("csv")
     assert EvalConfig(nfe=None, warm_start=None).to_dict()["nfe"] is None
+
+
+def test_evidence_only_differs_from_corde_in_lambda_alone(make):
+    corde = OmegaConf.to_container(make("distill_corde", "distill=corde").distill, resolve=True)
+    evidence = OmegaConf.to_container(make("distill_corde", "distill=evidence_only").distill, resolve=True)
+    differ = {k for k in corde.keys() | evidence.keys() if corde.get(k) != evidence.get(k)}
+    assert differ == {"lambda_max"} and evidence["lambda_max"] == 0.0
+
+
+def test_the_paper_preset_validates(make):
+    built = validate_config(make("distill_corde", "distill=paper"))
+    assert built["distill"].score_evidence and built["distill"].eval.nfe == 64

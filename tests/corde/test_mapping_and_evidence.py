@@ -1,3 +1,4 @@
+import pytest
 import torch
 
 from corde_rl.corde.evidence import log_evidence
@@ -51,3 +52,24 @@ def test_relative_evidence_is_scale_free_and_ranks_experts_by_error():
     assert torch.equal(large.argmax(-1), err.argmin(-1))
     absolute = log_evidence(teacher, 1e-3 * expert, router_probs=router, temperature=0.1)
     assert torch.allclose(absolute, torch.full_like(absolute, -torch.log(torch.tensor(5.0))), atol=1e-4)
+
+
+def test_score_unit_evidence_is_the_papers_squared_score_difference():
+    from corde_rl.diffusion import NoiseSchedule
+    from corde_rl.modules.routing import EvidenceScorer
+    from tensordict import TensorDict
+
+    torch.manual_seed(0)
+    schedule = NoiseSchedule(64)
+    b, k, h, a = 5, 3, 4, 2
+    teacher, experts = torch.randn(b, h, a), torch.randn(b, k, h, a)
+    router = torch.softmax(torch.randn(b, k), -1)
+    t = torch.tensor([1, 10, 30, 50, 63])
+    td = TensorDict({"teacher_eps": teacher, "expert_eps": experts, "router_probs": router, "timestep": t}, [b])
+    got = EvidenceScorer(temperature=1.0, score_schedule=schedule)(td)["log_evidence"]
+    sigma = (1 - schedule.alpha_bar(t)).sqrt().reshape(b, 1, 1, 1)
+    score_gap = ((-experts / sigma) - (-teacher[:, None] / sigma)).pow(2).sum((-1, -2))  # ||u_T - u_z||^2
+    want = torch.log_softmax(router.log() - score_gap, -1)
+    torch.testing.assert_close(got, want)
+    with pytest.raises(ValueError, match="scale-free"):
+        EvidenceScorer(relative=True, score_schedule=schedule)

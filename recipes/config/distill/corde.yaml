@@ -9,6 +9,7 @@ lambda_max: 4.0
 lambda_mode: confidence  # lambda(o) = lambda_max * gamma(o); fixed: lambda_max everywhere (ablation)
 evidence_temperature: 0.1
 relative_evidence: true   # errors divided by their mean over the K experts (per sample)
+score_evidence: false     # errors in the paper's score units, ||u_T - u_z||^2 = D err / sigma_t^2 (needs relative false)
 steps: 2000
 batch_size: 64
 lr_experts: 3.0e-3

@@ -39,6 +39,7 @@ def make_corde_pipeline(policy, *, lambda_max: float = 4.0, lambda_mode: str = "
         NoisingStep(teacher, t_range=t_range, fresh_step=fresh_step, fresh_fraction=fresh_fraction),
         TeacherEps(teacher, target_steps),
         LoRAExpertEnsemble(policy.experts),
-        EvidenceScorer(evidence_temperature, relative_evidence, teacher.schedule if score_evidence else None),
+        EvidenceScorer(evidence_temperature, relative_evidence,
+                       score_schedule=teacher.schedule if score_evidence else None),
         PosteriorFuser(lambda_max, lambda_mode),
     )

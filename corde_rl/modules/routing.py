@@ -49,7 +49,7 @@ class EvidenceScorer(TensorDictModule):
     """teacher_eps, expert_eps, router_probs (, timestep in score units) -> log_evidence [B, K]
     (normalised, no gradient). ``score_schedule``: the noise schedule, for the paper's score units."""
 
-    def __init__(self, temperature: float = 0.1, relative: bool = False, score_schedule=None,
+    def __init__(self, temperature: float = 0.1, relative: bool = False, *, score_schedule=None,
                  in_keys=("teacher_eps", "expert_eps", "router_probs"), out_keys=("log_evidence",)):
         keys = list(in_keys) + (["timestep"] if score_schedule is not None else [])
         super().__init__(EvidenceNet(temperature, relative, score_schedule), in_keys=keys, out_keys=list(out_keys))

@@ -7,7 +7,7 @@ per-demo base speed, per-step speed noise, occasional hesitations and a small sm
 wobble of the desired position. Every plan is replayed in the MuJoCo task; only plans that
 succeed without contact are kept (the rest are redrawn).
 """
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator

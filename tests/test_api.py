@@ -187,7 +187,7 @@ def test_the_docs_cite_only_paths_inside_the_repository():
     ("see [the notes](../shared/REFERENCE.md)", True),
     ("as in `../../shared/paper.pdf`", True),
     ("the reference at shared/REFERENCE.md", True),
-    ("copied from /work/shared/x.py", True),
+    ("copied from /home/someone/x.py", True),
     ("[home](file:///tmp/x.md)", True),
     ("[composing](composing.md), [results](results.md#table)", False),
     ("[readme](../README.md) and <run>/config.json, p/ab", False),

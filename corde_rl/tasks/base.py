@@ -12,13 +12,18 @@ Env contract (what generic evaluation reads): the env is batched (``batch_size [
 """
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from typing import ClassVar
 
 import numpy as np
 from torchrl.envs import EnvBase
 
 
-class Task:
+class NoDemonstrator(RuntimeError):
+    """The task has no scripted demonstrator (bring demonstrations of your own)."""
+
+
+class Task(ABC):
     """Subclasses set the class attributes and implement ``make_env`` (and, to be distilled from
     scripted demonstrations, ``demonstrations``)."""
 
@@ -50,14 +55,14 @@ class Task:
         """Steps after which an episode is truncated (what evaluation budgets per episode)."""
         return int(self.settings["max_steps"])
 
+    @abstractmethod
     def make_env(self, num_envs: int = 1, device="cpu", seed: int | None = None) -> EnvBase:
         """The batched TorchRL env with this task's settings (no policy transforms)."""
-        raise NotImplementedError
 
     def demonstrations(self, n_demos: int, seed: int, progress=None, **demo_settings) -> list[dict]:
         """Scripted demonstrations: dicts with ``observation`` [T, O], ``action`` [T, A] and optional
         labels ``phase`` [T] and ``mode`` (int), kept for analysis only. Only successes are returned."""
-        raise NotImplementedError(f"task '{self.name}' has no scripted demonstrator")
+        raise NoDemonstrator(f"task '{self.name}' has no scripted demonstrator")
 
     def check_demo_settings(self, demo_settings: dict) -> dict:
         unknown = sorted(set(demo_settings) - set(self.demo_defaults))

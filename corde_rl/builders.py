@@ -78,6 +78,13 @@ class Builder:
         self.demo_stats: dict = {}
         self._dataset = None
 
+    def _own(self, artefact, kind: str):
+        """An artefact passed back in must be one this builder made: its fingerprint keys what is built on it."""
+        if kind not in self.fingerprints:
+            raise ValueError(f"pass the {kind} this Builder made (b.{'teacher' if kind == 'teacher' else 'concept_encoder'}()"
+                             f"), or none: its fingerprint keys the artefacts built on it")
+        return artefact
+
     def _record(self, artefact):
         self.fingerprints[artefact.kind] = artefact.fingerprint
         return artefact
@@ -222,10 +229,11 @@ class Builder:
         """CoRDE distilled with ``cfg.distill`` (inference-only settings excluded from its key)."""
         from corde_rl.modules.mapping_step import MappingUpdate
         from corde_rl.objectives.corde import CoRDELoss
+        from corde_rl.policies.corde import CoRDEPolicy
         from corde_rl.training.corde import train_corde
 
-        teacher = self.teacher() if teacher is None else teacher
-        encoder = self.concept_encoder() if encoder is None else encoder
+        teacher = self.teacher() if teacher is None else self._own(teacher, "teacher")
+        encoder = self.concept_encoder() if encoder is None else self._own(encoder, "concepts")
         d = self.cfg.distill
         key = {k: v for k, v in container(d).items() if k not in CORDE_INFERENCE_KEYS} | {
             "seed": distill_seed(self.cfg), "n_concepts": int(self.cfg.concepts.n_concepts)}
@@ -245,17 +253,18 @@ class Builder:
         art = self._record(cached(self.cache_dir, "corde", config=key, build=build, rebuild=retrain,
                                   upstream=upstream))
         self.corde_path = art.path / "corde.pt"
-        cached_policy = load_checkpoint(self.corde_path, map_location=self.device)[0]
-        policy = self.corde_policy(teacher, encoder)  # this run's beta / top_k, checked like any new policy
-        policy.load_state_dict(cached_policy.state_dict())
-        return policy.eval()
+        saved = load_checkpoint(self.corde_path, map_location=self.device)[0]
+        return CoRDEPolicy(teacher=saved.teacher, experts=saved.experts, concept_prior=saved.concept_prior,
+                           router=saved.router, beta=float(d.beta), top_k=int(d.top_k),  # this run's, checked
+                           merged=int(d.top_k) == 1).eval()
 
     def corde_sampling(self) -> dict:
         """CoRDE's own inference settings from ``cfg.distill`` (what a corde.pt carries in ``extra.eval``)."""
         e = self.cfg.distill.eval
-        return {"nfe": int(e.nfe), "sampler": str(e.sampler), "fresh_start": float(self.cfg.distill.fresh_start),
-                "warm_start": e.get("warm_start"), "refine_start": e.get("refine_start"),
-                "n_action_steps": e.get("n_action_steps")}
+        own = {"nfe": int(e.nfe), "sampler": str(e.sampler), "fresh_start": float(self.cfg.distill.fresh_start),
+               "warm_start": e.get("warm_start"), "refine_start": e.get("refine_start"),
+               "n_action_steps": e.get("n_action_steps")}
+        return {k: v for k, v in own.items() if v is not None}  # a null key leaves eval/*'s value
 
     # VDD
     def vdd(self, teacher=None, retrain: bool = False):
@@ -263,7 +272,7 @@ class Builder:
         from corde_rl.policies.vdd import VDDPolicy
         from corde_rl.training.vdd import train_vdd
 
-        teacher = self.teacher() if teacher is None else teacher
+        teacher = self.teacher() if teacher is None else self._own(teacher, "teacher")
         v = self.cfg.vdd
         key = {k: x for k, x in container(v).items() if k not in ("gate", "seed")} | {"seed": distill_seed(self.cfg, "vdd")}
 

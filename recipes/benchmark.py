@@ -152,14 +152,14 @@ def latency_part(cfg: DictConfig, device) -> dict:
     tables = {"teacher": rows}
     if cfg.corde_checkpoint:  # timed in this same process, so the ratios below compare like with like
         corde, payload = load_checkpoint(cfg.corde_checkpoint, map_location=device)
-        own = payload.get("extra", {}).get("eval", {})
+        own = {k: v for k, v in payload.get("extra", {}).get("eval", {}).items() if v is not None}  # null: eval/*
         corde_eval = OmegaConf.merge(cfg.eval, own)
         timed, tables["corde"] = time_policy("corde", corde.eval(), cfg, device, cfg.latency.corde_nfes, corde_eval,
                                              {"sampler": own.get("sampler", "ddim"),
                                               "fresh_start": own.get("fresh_start")})
         metrics |= timed
         if cfg.latency.rollouts:
-            metrics |= step_costs("corde", corde, teacher_scheme | {k: own.get(k) for k in SAMPLING_KEYS if k in own},
+            metrics |= step_costs("corde", corde, teacher_scheme | {k: v for k, v in own.items() if k in SAMPLING_KEYS},
                                   cfg, device)
             metrics["teacher_over_corde_policy_ms_per_step"] = (metrics["latency_ms_per_step_teacher"]
                                                                / metrics["latency_ms_per_step_corde"])

@@ -17,6 +17,7 @@ from corde_rl.metrics.expert_usage import plot_usage_along_progress, rollout_exp
 from corde_rl.metrics.plots import plot_labels_on_paths, plot_mapping
 from corde_rl.evaluation.pictures import rollout_paths, save_rollout_artefacts
 from corde_rl.metrics.routing import routing_diagnostics
+from corde_rl.utils import seed_everything
 from corde_rl.utils.checkpoint import copy_checkpoint
 from corde_rl.utils.timing import median_ms
 
@@ -56,6 +57,7 @@ def main(cfg: DictConfig) -> dict:
     policy = b.corde(teacher, encoder, retrain=bool(cfg.retrain_corde))
     sampling = b.corde_sampling()
     copy_checkpoint(b.corde_path, run_dir / "corde.pt", {"eval": sampling})  # this run's sampling
+    seed_everything(int(cfg.seed))  # the diagnostics' batch: the same whether the artefacts were built or reused
     with torch.no_grad():
         td = b.corde_pipeline(policy)(b.replay_buffer(4096).sample().to(device))
     routing = routing_diagnostics(td["router_probs"], td["responsibility"])

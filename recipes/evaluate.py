@@ -20,7 +20,8 @@ def checkpoint_sampling(eval_cfg, payload: dict) -> dict:
     own = payload.get("extra", {}).get("eval", {})
     given = {o.split("=", 1)[0].lstrip("+~") for o in HydraConfig.get().overrides.task}
     sampling = {k: eval_cfg.get(k) for k in SAMPLING_KEYS}
-    return sampling | {k: v for k, v in own.items() if k in SAMPLING_KEYS and f"eval.{k}" not in given}
+    return sampling | {k: v for k, v in own.items()
+                       if k in SAMPLING_KEYS and v is not None and f"eval.{k}" not in given}
 
 
 @hydra.main(config_path="config", config_name="evaluate", version_base="1.3")

@@ -12,7 +12,7 @@ def episode_bounds(episode: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 @torch.no_grad()
 def replay_actions(task, dataset) -> tuple[np.ndarray, np.ndarray | None]:
-    """Every episode's recorded actions in a fresh env (all at once): (success [E], mode at its end [E] or None)."""
+    """Every episode's recorded actions in a fresh env (all at once): (success [E], mode when it ended [E], -1 for one that never did, or None)."""
     starts, ends = episode_bounds(dataset["episode"].numpy())
     actions = dataset["action"]
     env = task.make_env(len(starts))
@@ -33,10 +33,15 @@ def replay_actions(task, dataset) -> tuple[np.ndarray, np.ndarray | None]:
 
 
 def replay_demos(task, dataset) -> dict:
-    """Stats of a demo dataset, its episodes replayed in ``task``'s env."""
-    success, modes = replay_actions(task, dataset)
+    """Stats of a demo dataset, its episodes replayed in ``task``'s env (the replay is skipped when the
+    env draws random starts: a recorded episode cannot be replayed from another start)."""
     starts, ends = episode_bounds(dataset["episode"].numpy())
     lengths = ends - starts
+    if float(task.settings.get("start_noise", 0.0)) > 0:
+        return {"n_demos": int(len(starts)), "n_steps": int(dataset.batch_size[0]), "demo_replayed": False,
+                "demo_length_min": int(lengths.min()), "demo_length_max": int(lengths.max()),
+                "demo_length_mean": float(lengths.mean())}
+    success, modes = replay_actions(task, dataset)
     stats = {"n_demos": int(len(starts)), "n_steps": int(dataset.batch_size[0]),
              "demo_success_rate": float(success.mean()), "demo_length_min": int(lengths.min()),
              "demo_length_max": int(lengths.max()), "demo_length_mean": float(lengths.mean())}

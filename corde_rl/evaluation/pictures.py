@@ -7,9 +7,8 @@ from corde_rl.metrics.plots import plot_rollouts
 
 def rollout_paths(task, result) -> list | None:
     """The drawn path of every episode (``task.trajectory`` of its states), or None for tasks without one."""
-    if task.trajectory(result.states(0)) is None:
-        return None
-    return [task.trajectory(result.states(i)) for i in range(len(result.success))]
+    paths = [task.trajectory(result.states(i)) for i in range(len(result.success))]
+    return None if paths[0] is None else paths
 
 
 def save_rollout_artefacts(task, result, *, run_dir: Path, title: str, plot: bool = True) -> None:

@@ -37,11 +37,16 @@ class ObservationInputs(TensorDictModule):
         super().__init__(_NormaliseObservation(policy), in_keys=list(in_keys), out_keys=list(out_keys))
 
 
+def check_beta(beta: float) -> float:
+    if beta < 0:
+        raise ValueError(f"beta must be >= 0, got {beta}")
+    return float(beta)
+
+
 class _Select(nn.Module):
     def __init__(self, beta: float, top_k: int):
         super().__init__()
-        if beta < 0:
-            raise ValueError(f"beta must be >= 0, got {beta}")
+        check_beta(beta)
         if top_k < 1:
             raise ValueError(f"top_k must be >= 1, got {top_k}")
         self.beta, self.top_k = float(beta), int(top_k)
@@ -69,9 +74,7 @@ class ExpertSelector(TensorDictModule):
 
     @beta.setter
     def beta(self, value: float) -> None:
-        if value < 0:
-            raise ValueError(f"beta must be >= 0, got {value}")
-        self.module.beta = float(value)
+        self.module.beta = check_beta(value)
 
     @property
     def top_k(self) -> int:

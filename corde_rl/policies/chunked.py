@@ -16,6 +16,8 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.data import Unbounded
 from torchrl.envs import TensorDictPrimer
 
+from corde_rl.modules.inference import check_fraction
+
 
 def chunk_primer(horizon: int, action_dim: int, device="cpu") -> TensorDictPrimer:
     return TensorDictPrimer(
@@ -58,9 +60,7 @@ class ChunkedActor(TensorDictModuleBase):
 
     @warm_start.setter
     def warm_start(self, value: float | None) -> None:
-        if value is not None and not 0.0 < float(value) <= 1.0:
-            raise ValueError(f"warm_start must be in (0, 1] or None, got {value}")
-        self._warm_start = None if value is None else float(value)
+        self._warm_start = check_fraction(value, "warm_start")
         for sampler in self._samplers():
             sampler.warm_start = self._warm_start
 

@@ -223,7 +223,8 @@ class Builder:
                                    evidence_temperature=float(d.evidence_temperature),
                                    relative_evidence=bool(d.relative_evidence),
                                    score_evidence=bool(d.score_evidence), target_steps=int(d.target_steps),
-                                   fresh_start=float(d.fresh_start), fresh_fraction=float(d.fresh_fraction))
+                                   fresh_start=float(d.fresh_start), fresh_fraction=float(d.fresh_fraction),
+                                   fresh_target=str(d.fresh_target))
 
     def corde(self, teacher=None, encoder=None, retrain: bool = False):
         """CoRDE distilled with ``cfg.distill`` (inference-only settings excluded from its key)."""

@@ -16,7 +16,7 @@ from corde_rl.builders import Builder, distill_seed, start_run
 from corde_rl.metrics.expert_usage import plot_usage_along_progress, rollout_experts, stage_alignment
 from corde_rl.metrics.plots import plot_labels_on_paths, plot_mapping
 from corde_rl.evaluation.pictures import rollout_paths, save_rollout_artefacts
-from corde_rl.metrics.routing import routing_diagnostics
+from corde_rl.metrics.routing import mapping_information, routing_diagnostics
 from corde_rl.utils import seed_everything
 from corde_rl.utils.checkpoint import copy_checkpoint
 from corde_rl.utils.timing import median_ms
@@ -61,7 +61,9 @@ def main(cfg: DictConfig) -> dict:
     with torch.no_grad():
         td = b.corde_pipeline(policy)(b.replay_buffer(4096).sample().to(device))
     routing = routing_diagnostics(td["router_probs"], td["responsibility"])
-    plot_mapping(policy.prior.mapping.cpu(), run_dir / "p_ce.png")
+    mapping = policy.prior.mapping.cpu()
+    routing["mapping_information"] = mapping_information(td["concept_probs"].cpu(), mapping)
+    plot_mapping(mapping, run_dir / "p_ce.png")
     corde_sampling = b.eval_sampling(sampling)
     summary, per_seed, results = b.evaluate(policy, corde_sampling)
     save_rollout_artefacts(b.task, results[0], run_dir=run_dir,
@@ -73,7 +75,8 @@ def main(cfg: DictConfig) -> dict:
     method = HydraConfig.get().runtime.choices.get("distill", "corde")
     metrics = {"method": method, "task": b.task.name, "seed": cfg.seed, "distill_seed": distill_seed(cfg)} | summary | {
         "h_route": routing["h_route"], "h_post": routing["h_post"], "ppl": routing["ppl"],
-        "usage_min": routing["usage_min"], "params_experts": count(policy.experts.lora_parameters()),
+        "usage_min": routing["usage_min"], "mapping_information": routing["mapping_information"],
+        "params_experts": count(policy.experts.lora_parameters()),
         "params_router": count(policy.router.parameters()), "params_trunk": count(teacher.parameters()),
         "latency_ms_nfe1": median_ms(lambda: policy.sample_chunk(obs, nfe=1, fresh_start=sampling["fresh_start"]),
                                      20, 3, device),
@@ -89,7 +92,7 @@ def main(cfg: DictConfig) -> dict:
             print(f"{name:10s}{m['success_rate']:>11.3f} ± {m['success_rate_std']:.3f}"
                   f"{m.get('task_entropy', float('nan')):>11.3f} ± {m.get('task_entropy_std', float('nan')):.3f}")
     print(f"H_route {routing['h_route']:.3f}  H_post {routing['h_post']:.3f}  PPL {routing['ppl']:.2f}  "
-          f"experts/trunk params {metrics['experts_over_trunk']:.3f}")
+          f"I(c;z)/H(c) of P_CE {routing['mapping_information']:.3f}  experts/trunk params {metrics['experts_over_trunk']:.3f}")
     print(f"rollouts (seed {per_seed[0]['seed']}): expert usage min {rollout['usage_min']:.3f}, "
           f"PPL {rollout['ppl']:.2f}, NMI(active expert, phase) {rollout.get('stage_nmi', float('nan')):.3f}")
     print(f"run directory: {run_dir}")

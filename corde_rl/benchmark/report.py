@@ -13,12 +13,17 @@ from corde_rl.evaluation.rollouts import load_rollouts  # noqa: E402
 LABELS = {"diffusion_policy": "Diffusion Policy (teacher)", "vdd": "VDD", "evidence_only": "Distill-MoE (evidence only)",
           "corde": "CoRDE", "identity_pce": "identity P_CE", "fixed_lambda": "fixed lambda",
           "router_e2e": "router without responsibility supervision", "beta0": "beta = 0 at inference",
-          "evidence_only_random_b": "evidence only, random LoRA B", "paper": "the paper's configuration"}
+          "evidence_only_random_b": "evidence only, random LoRA B", "paper": "the paper's configuration",
+          "no_assignment": "no assignment start (P_CE random, EM from step 0)",
+          "score_evidence": "score-unit evidence (not relative)", "oracle_concepts": "oracle concepts (phase labels)",
+          "oracle_no_assignment": "oracle concepts, no assignment start",
+          "diffusion_policy_fresh": "Diffusion Policy (teacher), fresh plans", "corde_fresh": "CoRDE, fresh plans"}
 # the paper's ablation figures (its hardware and data), never ours; per-task figures: Task.paper_figures
 PAPER_PPL = {"corde": 3.6, "identity_pce": 2.3, "fixed_lambda": 1.4, "evidence_only": 2.9, "router_e2e": 1.1}
 MAIN = ("diffusion_policy", "vdd", "evidence_only", "corde")
-ABLATIONS = ("corde", "identity_pce", "fixed_lambda", "evidence_only", "evidence_only_random_b", "router_e2e", "beta0",
-             "paper")
+ABLATIONS = ("corde", "evidence_only", "no_assignment", "score_evidence", "paper", "identity_pce", "oracle_concepts",
+             "oracle_no_assignment", "fixed_lambda", "evidence_only_random_b", "router_e2e", "beta0")
+FRESH = ("diffusion_policy_fresh", "corde_fresh")  # the same models, every plan from noise (no warm start)
 
 
 def by_method(results: dict) -> dict:
@@ -40,6 +45,21 @@ def fmt(stat, digits: int = 3) -> str:
 
 def label(method: str) -> str:
     return LABELS.get(method, method)
+
+
+def scheme(rows: list[dict]) -> str:
+    """The execution scheme a method's rows were evaluated with (calls per plan, actions per plan, warm start)."""
+    if not rows:
+        return "—"
+    r = rows[0]
+    calls = int(r.get("nfe") or 0) + (1 if r.get("refine_start") else 0)
+    warm = r.get("warm_start")
+    return (f"{calls} call{'s' if calls != 1 else ''} ({r.get('sampler', '?')}), {r.get('n_action_steps', '?')} per plan, "
+            + (f"warm {warm}" if warm else "no warm start"))
+
+
+def nested_stat(rows: list[dict], outer: str, key: str):
+    return mean_std([r.get(outer) or {} for r in rows], key)
 
 
 def plot_bars(grouped: dict, methods, path: Path) -> Path:
@@ -140,26 +160,43 @@ def write_report(task, results: dict, *, seeds, latency: dict | None, report: Pa
              "`cache/benchmark/cells` and reused. The paper's figures (its hardware and human data, "
              "as printed in the paper) stand in their own columns: they are not ours.", "",
              f"## {task.title}: success and task entropy", "",
-             "| method | success | task entropy | seeds | paper success | paper entropy |", "|---|---|---|---|---|---|"]
+             "| method | success | task entropy | execution | seeds | paper success | paper entropy |",
+             "|---|---|---|---|---|---|---|"]
     for m in MAIN:
         rows = grouped.get(m, [])
         paper = task.paper_figures.get(m)
         lines.append(f"| {label(m)} | {fmt(mean_std(rows, 'success_rate'))} | {fmt(mean_std(rows, 'task_entropy'))} | "
-                     f"{len(rows)}/{n_seeds} | {paper[0] if paper else '—'} | {paper[1] if paper else '—'} |")
+                     f"{scheme(rows)} | {len(rows)}/{n_seeds} | {paper[0] if paper else '—'} | "
+                     f"{paper[1] if paper else '—'} |")
     lines += [""] + comparisons(grouped)
+    lines += ["## Without warm starts (the same teacher and CoRDE models, every plan from noise)", "",
+              "| method | success | task entropy | execution | seeds |", "|---|---|---|---|---|"]
+    for m in FRESH:
+        rows = grouped.get(m, [])
+        lines.append(f"| {label(m)} | {fmt(mean_std(rows, 'success_rate'))} | {fmt(mean_std(rows, 'task_entropy'))} | "
+                     f"{scheme(rows)} | {len(rows)}/{n_seeds} |")
+    lines.append("")
     bars = plot_bars(grouped, MAIN + ABLATIONS[1:], figures / "benchmark_bars.png")
     lines += ["", f"![success and entropy per method]({bars.name})", "", "## Inference latency", ""]
     lines += latency_section(latency)
     lines += ["## Ablations (routing diagnostics from 4096 training windows of each distilled model)", "",
-              "| variant | success | task entropy | H_route | H_post | PPL | smallest expert | seeds | paper PPL |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "| variant | success | task entropy | H_route | H_post | PPL | smallest expert | I(c;z)/H(c) | "
+              "NMI(expert, phase) | seeds | paper PPL |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for m in ABLATIONS + ("vdd",):
         rows = grouped.get(m, [])
         lines.append(f"| {label(m)} | {fmt(mean_std(rows, 'success_rate'))} | {fmt(mean_std(rows, 'task_entropy'))} | "
                      f"{fmt(mean_std(rows, 'h_route'), 2)} | {fmt(mean_std(rows, 'h_post'), 2)} | "
-                     f"{fmt(mean_std(rows, 'ppl'), 2)} | {fmt(mean_std(rows, 'usage_min'), 3)} | {len(rows)}/{n_seeds} | "
+                     f"{fmt(mean_std(rows, 'ppl'), 2)} | {fmt(mean_std(rows, 'usage_min'), 3)} | "
+                     f"{fmt(mean_std(rows, 'mapping_information'), 2)} | "
+                     f"{fmt(nested_stat(rows, 'rollout_routing', 'stage_nmi'), 2)} | {len(rows)}/{n_seeds} | "
                      f"{PAPER_PPL.get(m, '—')} |")
-    lines += ["", "H in nats (log 8 = 2.079); PPL = exp(H(mean router usage)); for VDD the gate is the router and "
+    lines += ["", "Execution: every variant at its own preset's scheme (`distill.eval`: 1 DDIM call per plan, a plan "
+              "per step, warm start 0.2; the paper's configuration: the teacher's, 64 ancestral calls, a plan per 4 "
+              "steps, warm start 0.3). H in nats (log 8 = 2.079); PPL = exp(H(mean router usage)); "
+              "I(c;z)/H(c): how much of the concept P_CE passes to the expert prior (1: an assignment, 0: the same "
+              "prior for every concept); NMI(expert, phase): the active expert against the demonstrator's phase "
+              "along the first seed's rollouts (analysis only). For VDD the gate is the router and "
               "q(z|a,s) on the demonstration actions the posterior.", "", "## Parameters", "",
               "| method | trainable | total at inference |", "|---|---|---|"]
     for m in MAIN:

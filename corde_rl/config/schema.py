@@ -22,6 +22,7 @@ LAMBDA_MODES = ("confidence", "fixed")  # PosteriorNet.LAMBDA_MODES
 LOSS_WEIGHTINGS = ("uniform", "truncated_snr")  # CoRDELoss.WEIGHTINGS
 ROUTER_TARGETS = ("responsibility", "score")  # CoRDELoss.ROUTER_TARGETS
 MAPPING_INITS = ("uniform", "identity", "assignment")  # ConceptPriorNet(mapping_init=...)
+FRESH_TARGETS = ("fresh_start", "pure_noise")  # make_corde_pipeline(fresh_target=...)
 VDD_GATES = ("sample", "argmax")  # VDDPolicy.GATES
 MODEL_KINDS = {  # denoiser kind -> its settings and their defaults (DiffusionTransformer, MLPDenoiser)
     "transformer": {"d_model": 64, "n_layers": 2, "n_heads": 4, "mlp_mult": 4},
@@ -276,6 +277,7 @@ class DistillConfig(Config):
     target_steps: int = 16
     fresh_start: float = 0.8
     fresh_fraction: float = 0.5
+    fresh_target: str = "pure_noise"
     mapping_init: str = "assignment"
     mapping_init_peak: float = 0.5
     mapping_init_noise: float = 0.0
@@ -302,6 +304,9 @@ class DistillConfig(Config):
         one_of(self, "mapping_init", MAPPING_INITS)
         fraction(self, "fresh_start")
         in_unit(self, "fresh_fraction")
+        one_of(self, "fresh_target", FRESH_TARGETS)
+        need(self, "fresh_target", self.fresh_target == "fresh_start" or self.target_steps > 1,
+             "=pure_noise needs distill.target_steps > 1 (the teacher's chain from noise)")
         in_unit(self, "mapping_eta")
         k = self.n_experts
         if self.mapping_init == "assignment":

@@ -1,10 +1,10 @@
 """ConceptPrior: frozen concept encoder p(c|o) + the mapping P_CE(z|c) (a buffer) -> structural prior."""
 import torch
-from tensordict.nn import TensorDictModule
 from torch import nn
 
 from corde_rl.corde.mapping import mapping_update
 from corde_rl.corde.posterior import concept_confidence, structural_prior
+from corde_rl.modules.base import CoRDEModule
 
 
 class ConceptPriorNet(nn.Module):
@@ -56,7 +56,7 @@ class ConceptPriorNet(nn.Module):
         self.mapping.copy_(mapping_update(self.mapping, counts, alpha, eta))
 
 
-class ConceptPrior(TensorDictModule):
+class ConceptPrior(CoRDEModule):
     """observation -> concept_probs [B, C], concept_confidence [B], struct_prior [B, K]."""
 
     def __init__(self, net: ConceptPriorNet, in_keys=("observation",),

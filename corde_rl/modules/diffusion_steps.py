@@ -1,9 +1,9 @@
 """Pipeline steps around the teacher: input normalisation, forward noising, the frozen teacher."""
 import torch
-from tensordict.nn import TensorDictModule
 from torch import nn
 
 from corde_rl.diffusion import consistent_eps, ode_endpoint
+from corde_rl.modules.base import CoRDEModule
 
 
 class _Normalise(nn.Module):
@@ -16,7 +16,7 @@ class _Normalise(nn.Module):
         return self.policy.obs_normalizer.normalize(observation), self.policy.action_normalizer.normalize(action)
 
 
-class PolicyInputs(TensorDictModule):
+class PolicyInputs(CoRDEModule):
     """Raw observation / action chunk -> obs_norm, action_norm with the teacher's normalisers."""
 
     def __init__(self, policy, in_keys=("observation", "action"), out_keys=("obs_norm", "action_norm")):
@@ -25,7 +25,7 @@ class PolicyInputs(TensorDictModule):
 
 class _Noising(nn.Module):
     def __init__(self, policy, t_range: tuple[int, int] | None = None,
-                 fresh_step: int | None = None, fresh_fraction: float = 0.0):
+                 fresh_step: int | None = None, fresh_fraction: float = 0.0, chain_start: bool = False):
         super().__init__()
         self.schedule = policy.schedule
         steps = policy.schedule.num_steps
@@ -37,27 +37,41 @@ class _Noising(nn.Module):
         if fresh_fraction > 0 and (fresh_step is None or not 0 <= fresh_step < steps):
             raise ValueError(f"fresh_step must be in [0, {steps - 1}] when fresh_fraction > 0, got {fresh_step}")
         self.low, self.high, self.fresh_step, self.fresh_fraction = low, high, fresh_step, fresh_fraction
+        self.chain_start, self.last_step = chain_start, steps - 1
 
     def forward(self, action):
         t = torch.randint(self.low, self.high, action.shape[:1], device=action.device)
         noise = torch.randn_like(action)
         noisy = self.schedule.add_noise(action, noise, t)
+        chain_t, chain_x = t, noisy
         if self.fresh_fraction > 0:  # rows that start a plan from noise alone, as the sampler's fresh_start does
             fresh = torch.rand(action.shape[:1], device=action.device) < self.fresh_fraction
+            rows = fresh.reshape(-1, *([1] * (action.dim() - 1)))
             t = torch.where(fresh, torch.full_like(t, self.fresh_step), t)
-            pure = self.schedule.add_noise(torch.zeros_like(action), noise, t)
-            noisy = torch.where(fresh.reshape(-1, *([1] * (action.dim() - 1))), pure, noisy)
-        return t, noise, noisy
+            noisy = torch.where(rows, self.schedule.add_noise(torch.zeros_like(action), noise, t), noisy)
+            chain_t = torch.where(fresh, torch.full_like(t, self.last_step), t)
+            chain_x = torch.where(rows, self.schedule.add_noise(torch.zeros_like(action), noise, chain_t), noisy)
+        return (t, noise, noisy, chain_t, chain_x) if self.chain_start else (t, noise, noisy)
 
 
-class NoisingStep(TensorDictModule):
+CHAIN_KEYS = ("chain_timestep", "chain_start")
+
+
+class NoisingStep(CoRDEModule):
     """action_norm -> timestep [B], noise, noisy_action (t uniform in ``t_range``; a ``fresh_fraction``
-    of the rows instead holds pure noise at ``fresh_step``, the sampler's fresh-plan start)."""
+    of the rows instead holds pure noise at ``fresh_step``, the sampler's fresh-plan start).
+
+    ``chain_start=True`` also writes where the teacher's target chain starts (``chain_timestep``,
+    ``chain_start``): the row's own (t, x_t), except that a fresh row's chain starts from the same
+    noise at the schedule's last step, so its target is the teacher's whole chain from pure noise.
+    """
 
     def __init__(self, policy, *, t_range=None, fresh_step: int | None = None,
-                 fresh_fraction: float = 0.0, in_keys=("action_norm",), out_keys=("timestep", "noise", "noisy_action")):
-        super().__init__(_Noising(policy, t_range, fresh_step, fresh_fraction), in_keys=list(in_keys),
-                         out_keys=list(out_keys))
+                 fresh_fraction: float = 0.0, chain_start: bool = False, in_keys=("action_norm",),
+                 out_keys=("timestep", "noise", "noisy_action")):
+        out_keys = list(out_keys) + (list(CHAIN_KEYS) if chain_start else [])
+        super().__init__(_Noising(policy, t_range, fresh_step, fresh_fraction, chain_start), in_keys=list(in_keys),
+                         out_keys=out_keys)
 
 
 class _FrozenTeacher(nn.Module):
@@ -75,34 +89,40 @@ class _FrozenTeacher(nn.Module):
     def policy(self):
         return self._policy[0]
 
-    def _predict(self, noisy_action, observation, timestep):
+    def _predict(self, noisy_action, observation, timestep, chain_timestep=None, chain_start=None):
         policy = self.policy
         if self.target_steps == 1:
             return policy(noisy_action, observation, timestep)
-        x0 = ode_endpoint(lambda x, t: policy(x, observation, t), policy.schedule, x_t=noisy_action, t=timestep,
+        start, start_t = (noisy_action, timestep) if chain_start is None else (chain_start, chain_timestep)
+        x0 = ode_endpoint(lambda x, t: policy(x, observation, t), policy.schedule, x_t=start, t=start_t,
                           n_steps=self.target_steps, prediction_type=policy.prediction_type,
                           clip=policy.clip_sample)
         return consistent_eps(policy.schedule, noisy_action, timestep, x0)
 
-    def forward(self, noisy_action, observation, timestep):
+    def forward(self, noisy_action, observation, timestep, chain_timestep=None, chain_start=None):
         was_training = self.policy.training
         self.policy.eval()
         try:
             with torch.no_grad():
-                return self._predict(noisy_action, observation, timestep)
+                return self._predict(noisy_action, observation, timestep, chain_timestep, chain_start)
         finally:
             self.policy.train(was_training)
 
 
-class TeacherEps(TensorDictModule):
+class TeacherEps(CoRDEModule):
     """noisy_action, obs_norm, timestep -> teacher_eps (frozen, no gradient).
 
     ``target_steps = 1``: the teacher's own noise prediction (plain score matching, the paper's
     target). ``target_steps = n > 1``: the epsilon that jumps from x_t straight to the end of the
     teacher's n-step deterministic (DDIM) chain from x_t, so that a student matching it denoises
-    in one step what the teacher needs n for (trajectory distillation).
+    in one step what the teacher needs n for (trajectory distillation). ``chain_start=True``: the
+    chain starts from ``chain_start`` at ``chain_timestep`` (NoisingStep's), the epsilon still
+    jumps from the row's own x_t (needs target_steps > 1).
     """
 
-    def __init__(self, policy, target_steps: int = 1,
+    def __init__(self, policy, target_steps: int = 1, *, chain_start: bool = False,
                  in_keys=("noisy_action", "obs_norm", "timestep"), out_keys=("teacher_eps",)):
-        super().__init__(_FrozenTeacher(policy, target_steps), in_keys=list(in_keys), out_keys=list(out_keys))
+        if chain_start and target_steps < 2:
+            raise ValueError(f"chain_start needs target_steps >= 2 (a teacher chain), got {target_steps}")
+        in_keys = list(in_keys) + (list(CHAIN_KEYS) if chain_start else [])
+        super().__init__(_FrozenTeacher(policy, target_steps), in_keys=in_keys, out_keys=list(out_keys))

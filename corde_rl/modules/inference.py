@@ -13,10 +13,11 @@ observation (and ``warm_chunk`` for a warm-started replan).
 """
 import torch
 from tensordict import TensorDictBase
-from tensordict.nn import TensorDictModule, TensorDictModuleBase
+from tensordict.nn import TensorDictModuleBase
 from torch import nn
 
 from corde_rl.diffusion import SAMPLERS
+from corde_rl.modules.base import CoRDEModule
 
 
 class _NormaliseObservation(nn.Module):
@@ -30,7 +31,7 @@ class _NormaliseObservation(nn.Module):
         return policy.obs_normalizer.normalize(observation)
 
 
-class ObservationInputs(TensorDictModule):
+class ObservationInputs(CoRDEModule):
     """observation (raw history [B, n_obs, O]) -> obs_norm, with ``policy``'s normaliser."""
 
     def __init__(self, policy, in_keys=("observation",), out_keys=("obs_norm",)):
@@ -60,7 +61,7 @@ class _Select(nn.Module):
         return index, weights / weights.sum(-1, keepdim=True)
 
 
-class ExpertSelector(TensorDictModule):
+class ExpertSelector(CoRDEModule):
     """router_logits, struct_prior -> expert_index [B, k], expert_weights [B, k] (paper Alg. 2):
     the top-k of softmax(h + beta log p_struct), weights renormalised over the k."""
 

@@ -18,17 +18,26 @@ from corde_rl.modules.diffusion_steps import NoisingStep, PolicyInputs, TeacherE
 from corde_rl.modules.experts import LoRAExpertEnsemble
 from corde_rl.modules.routing import EvidenceScorer, PosteriorFuser
 
+FRESH_TARGETS = ("fresh_start", "pure_noise")
+
 
 def make_corde_pipeline(policy, *, lambda_max: float = 4.0, lambda_mode: str = "confidence",
                         evidence_temperature: float = 0.1, relative_evidence: bool = False,
                         score_evidence: bool = False, target_steps: int = 1,
-                        fresh_start: float | None = None, fresh_fraction: float = 0.0) -> TensorDictSequential:
+                        fresh_start: float | None = None, fresh_fraction: float = 0.0,
+                        fresh_target: str = "fresh_start") -> TensorDictSequential:
     """``policy``: a CoRDEPolicy (its teacher, concept prior, router and experts are used as they are).
 
     Timesteps are drawn below the fresh-plan start step (the whole chain without ``fresh_start``);
     ``fresh_fraction`` of the rows start from pure noise at that step, as fresh plans do at inference.
     ``score_evidence``: the evidence in the paper's score units (errors / sigma_t^2, summed over entries).
+    ``fresh_target``: where a fresh row's teacher chain starts: ``fresh_start`` (the row's own noisy
+    input) or ``pure_noise`` (the same noise at the last step: the teacher's whole chain, so the
+    one-step student's fresh plans match the teacher's plans from noise, not from a truncated start).
     """
+    if fresh_target not in FRESH_TARGETS:
+        raise ValueError(f"fresh_target must be one of {FRESH_TARGETS}, got '{fresh_target}'")
+    chain = fresh_target == "pure_noise"
     teacher = policy.teacher
     fresh_step = None if fresh_start is None else teacher.start_step(float(fresh_start), "fresh_start")
     t_range = None if fresh_step is None else (0, fresh_step + 1)
@@ -36,8 +45,8 @@ def make_corde_pipeline(policy, *, lambda_max: float = 4.0, lambda_mode: str = "
         PolicyInputs(teacher),
         policy.concept_prior,
         policy.router,
-        NoisingStep(teacher, t_range=t_range, fresh_step=fresh_step, fresh_fraction=fresh_fraction),
-        TeacherEps(teacher, target_steps),
+        NoisingStep(teacher, t_range=t_range, fresh_step=fresh_step, fresh_fraction=fresh_fraction, chain_start=chain),
+        TeacherEps(teacher, target_steps, chain_start=chain),
         LoRAExpertEnsemble(policy.experts),
         EvidenceScorer(evidence_temperature, relative_evidence,
                        score_schedule=teacher.schedule if score_evidence else None),

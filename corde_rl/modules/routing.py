@@ -1,10 +1,10 @@
 """TensorDict wrappers for the router, the evidence scorer and the posterior fuser."""
 import torch
-from tensordict.nn import TensorDictModule
 from torch import nn
 
 from corde_rl.corde.evidence import log_evidence
 from corde_rl.corde.posterior import fuse_posterior
+from corde_rl.modules.base import CoRDEModule
 from corde_rl.nets.router import RouterNet
 
 
@@ -19,7 +19,7 @@ class _RouterHead(nn.Module):
         return logits, torch.softmax(logits, -1)
 
 
-class Router(TensorDictModule):
+class Router(CoRDEModule):
     """obs_norm -> router_logits [B, K], router_probs [B, K]. ``encode`` maps the input to the
     features the net reads (e.g. an image encoder)."""
 
@@ -45,7 +45,7 @@ class EvidenceNet(nn.Module):
                             temperature=self.temperature, relative=self.relative, noise_var=noise_var)
 
 
-class EvidenceScorer(TensorDictModule):
+class EvidenceScorer(CoRDEModule):
     """teacher_eps, expert_eps, router_probs (, timestep in score units) -> log_evidence [B, K]
     (normalised, no gradient). ``score_schedule``: the noise schedule, for the paper's score units."""
 
@@ -76,7 +76,7 @@ class PosteriorNet(nn.Module):
         return fuse_posterior(log_evidence, log_prior, lam).exp(), lam
 
 
-class PosteriorFuser(TensorDictModule):
+class PosteriorFuser(CoRDEModule):
     """log_evidence, struct_prior, concept_confidence -> responsibility [B, K], guidance_lambda [B]."""
 
     def __init__(self, lambda_max: float = 4.0, lambda_mode: str = "confidence",

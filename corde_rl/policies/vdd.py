@@ -1,9 +1,9 @@
 """VDD inference: one network call per chunk; the gate picks a component, its mean is the plan."""
 import torch
-from tensordict.nn import TensorDictModule
 from torch import nn
 
 from corde_rl.data.normalizer import Normalizer
+from corde_rl.modules.base import CoRDEModule
 from corde_rl.nets.vdd import VDDNet
 from corde_rl.utils.registry import register_kind
 
@@ -63,7 +63,7 @@ class VDDPolicy(nn.Module):
         return ChunkSampler(self, nfe=nfe, sampler=sampler, fresh_start=fresh_start, warm_start=warm_start)
 
 
-class VDDHead(TensorDictModule):
+class VDDHead(CoRDEModule):
     """obs_norm -> vdd_mean [B, K, H, A], vdd_std [B, K, H, A], vdd_log_gate [B, K]."""
 
     def __init__(self, net: VDDNet, in_keys=("obs_norm",), out_keys=("vdd_mean", "vdd_std", "vdd_log_gate")):

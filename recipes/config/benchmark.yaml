@@ -62,3 +62,11 @@ table:                # part=table: each method at each seed, one cell each, cac
     beta0: {recipe: distill_corde, overrides: [distill=beta0]}
     evidence_only_random_b: {recipe: distill_corde, overrides: [distill=evidence_only_random_b]}
     paper: {recipe: distill_corde, overrides: [distill=paper]}
+    no_assignment: {recipe: distill_corde, overrides: [distill=no_assignment]}
+    score_evidence: {recipe: distill_corde, overrides: [distill=score_evidence]}
+    oracle_concepts: {recipe: distill_corde, overrides: [distill=corde, concepts=oracle]}
+    oracle_no_assignment: {recipe: distill_corde, overrides: [distill=no_assignment, concepts=oracle]}
+    # the same models as diffusion_policy / corde, every plan from noise, a plan per 4 steps (no warm start)
+    diffusion_policy_fresh: {recipe: train_teacher, overrides: [eval.warm_start=null]}
+    corde_fresh: {recipe: distill_corde, overrides: [distill=corde, eval.warm_start=null, distill.eval.warm_start=null,
+                                                     distill.eval.n_action_steps=4, distill.eval.refine_start=0.2]}

@@ -111,6 +111,7 @@ def test_learnt_concept_defaults_are_the_yaml_defaults(make, kind):
 def test_choices_match_the_modules():
     from corde_rl.builders import CONCEPT_KINDS
     from corde_rl.diffusion import NoiseSchedule
+    from corde_rl.modules.pipeline import FRESH_TARGETS
     from corde_rl.modules.routing import PosteriorNet
     from corde_rl.objectives.corde import CoRDELoss
     from corde_rl.policies.vdd import VDDPolicy
@@ -120,6 +121,7 @@ def test_choices_match_the_modules():
     assert set(schema.LAMBDA_MODES) == set(PosteriorNet.LAMBDA_MODES)
     assert set(schema.LOSS_WEIGHTINGS) == set(CoRDELoss.WEIGHTINGS)
     assert set(schema.ROUTER_TARGETS) == set(CoRDELoss.ROUTER_TARGETS)
+    assert set(schema.FRESH_TARGETS) == set(FRESH_TARGETS)
     assert set(schema.VDD_GATES) == set(VDDPolicy.GATES)
     for kind in schema.SCHEDULES:
         NoiseSchedule(4, kind)
@@ -168,6 +170,10 @@ BAD = [
     ("distill_corde", ["distill=identity_pce", "concepts=oracle"],
      "distill.mapping_init=identity: needs concepts.n_concepts=4 == distill.n_experts=8"),
     ("distill_corde", ["distill.mapping_init_peak=0.1"], "distill.mapping_init_peak=0.1: must be a number in (1/K, 1]"),
+    ("distill_corde", ["distill.fresh_target=noise"],
+     "distill.fresh_target=noise: must be one of ['fresh_start', 'pure_noise']"),
+    ("distill_corde", ["distill.fresh_target=pure_noise", "distill.target_steps=1"],
+     "distill.fresh_target=pure_noise: =pure_noise needs distill.target_steps > 1"),
     ("distill_vdd", ["vdd.net.min_std=0.5"], "vdd.net.init_std=0.3: must be a number > vdd.net.min_std=0.5"),
 ]
 

@@ -45,3 +45,28 @@ def test_assignment_mapping_gives_each_concept_one_leaning_expert():
     assert len(set(mapping.argmax(-1).tolist())) == 3  # C <= K: distinct experts
     with pytest.raises(ValueError, match="init_peak"):
         ConceptPriorNet(ToyEncoder(), n_concepts=3, n_experts=4, mapping_init="assignment", init_peak=0.1)
+
+
+def test_pure_noise_target_is_the_teachers_whole_chain_from_the_same_noise():
+    teacher, *_ = build()
+    last = teacher.schedule.num_steps - 1
+    step = NoisingStep(teacher, t_range=(0, 9), fresh_step=12, fresh_fraction=0.5, chain_start=True)
+    td = step(batch(64).set("action_norm", torch.full((64, 8, 2), 0.7)))
+    td.set("obs_norm", torch.randn(64, 2, 4))
+    fresh = td["timestep"] == 12
+    assert fresh.any() and (~fresh).any()
+    assert (td["chain_timestep"][fresh] == last).all()
+    assert torch.equal(td["chain_timestep"][~fresh], td["timestep"][~fresh])
+    assert torch.equal(td["chain_start"][~fresh], td["noisy_action"][~fresh])
+    eps = TeacherEps(teacher, 6, chain_start=True)(td.clone())["teacher_eps"]
+    x0, _ = teacher.schedule.split_prediction(eps, td["noisy_action"], td["timestep"], "epsilon")
+    ab_last = teacher.schedule.alpha_bar(torch.tensor(last))
+    from_noise = ode_endpoint(lambda x, t: teacher(x, td["obs_norm"], t), teacher.schedule,
+                              x_t=(1 - ab_last).sqrt() * td["noise"], t=torch.full((64,), last), n_steps=6)
+    from_own = ode_endpoint(lambda x, t: teacher(x, td["obs_norm"], t), teacher.schedule,
+                            x_t=td["noisy_action"], t=td["timestep"], n_steps=6)
+    assert torch.allclose(x0[fresh], from_noise[fresh], atol=1e-4)  # fresh rows: the whole chain
+    assert torch.allclose(x0[~fresh], from_own[~fresh], atol=1e-4)  # the rest: the chain from their own x_t
+    assert (x0[fresh] - from_own[fresh]).abs().max() > 1e-3
+    with pytest.raises(ValueError, match="target_steps"):
+        TeacherEps(teacher, 1, chain_start=True)

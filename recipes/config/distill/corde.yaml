@@ -23,6 +23,8 @@ loss_weighting: truncated_snr  # per-sample max(1, 1/SNR_t) on the epsilon error
 target_steps: 16
 fresh_start: 0.8      # fresh plans start from noise at 80% of the schedule (alpha-bar 0.10), not the last step
 fresh_fraction: 0.5   # share of each batch drawn as such fresh starts; the rest is data noised to t <= fresh step
+fresh_target: pure_noise  # a fresh row's target: the teacher's whole chain from the same noise at the last
+                          # step (pure_noise), or its chain from the fresh start itself (fresh_start)
 mapping_init: assignment  # concept c leans on one expert (peak mass mapping_init_peak); uniform | identity
 mapping_init_peak: 0.5
 mapping_init_noise: 0.0   # logit noise for mapping_init=uniform

@@ -16,6 +16,7 @@ target_steps: 1           # the teacher's own epsilon: the paper's score matchin
 loss_weighting: uniform
 fresh_start: 1.0          # timesteps over the whole schedule
 fresh_fraction: 0.0
+fresh_target: fresh_start   # no fresh rows (fresh_fraction 0): the setting is moot, target_steps 1 needs it
 eval:
   nfe: 64
   sampler: ancestral

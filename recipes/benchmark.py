@@ -10,6 +10,7 @@ batched pass against a loop over the experts, and merged top-1 against one teach
 """
 import datetime
 import json
+import re
 import statistics
 from pathlib import Path
 
@@ -20,7 +21,7 @@ from omegaconf import DictConfig, OmegaConf
 from corde_rl.benchmark.cells import make_cells, read_cell, run_missing
 from corde_rl.benchmark.report import write_report
 from corde_rl.builders import Builder, make_task, start_run
-from corde_rl.evaluation.seeds import SAMPLING_KEYS, actor_and_env, evaluate_over_seeds
+from corde_rl.evaluation.seeds import SAMPLING_KEYS, actor_and_env, evaluate_over_seeds, fresh_plan_nfe
 from corde_rl.evaluation.timing import timed_evaluate
 from corde_rl.nets.lora_experts import LoRAExperts
 from corde_rl.utils.cache import config_hash
@@ -130,8 +131,17 @@ def step_costs(name: str, policy, sampling: dict, cfg: DictConfig, device) -> di
     first = lat.rollout_envs[0]
     out[f"latency_ms_per_step_{name}"] = out[f"policy_ms_per_step_{name}_b{first}"]
     out[f"loop_ms_per_step_{name}"] = out[f"loop_ms_per_step_{name}_b{first}"]
-    out[f"scheme_{name}"] = {k: v for k, v in sampling.items()}
+    out[f"scheme_{name}"] = dict(sampling) | {
+        "n_action_steps": sampling.get("n_action_steps") or policy.n_action_steps,
+        "calls_per_plan": fresh_plan_nfe(policy, sampling.get("nfe"), sampling.get("fresh_start"),
+                                         sampling.get("refine_start"))}
     return out
+
+
+def step_cost_names(metrics: dict) -> list[str]:
+    """The policies (and CoRDE schemes) a latency run timed per control step."""
+    return [k.removeprefix("loop_ms_per_step_") for k in metrics
+            if k.startswith("loop_ms_per_step_") and not re.search(r"_b\d+$", k)]
 
 
 def latency_part(cfg: DictConfig, device) -> dict:
@@ -139,7 +149,7 @@ def latency_part(cfg: DictConfig, device) -> dict:
     policy = load_teacher(cfg, device)
     metrics = {"part": "latency", "device": str(device), "threads": torch.get_num_threads(),
                "date": datetime.date.today().isoformat(), "repeats": int(cfg.latency.repeats),
-               "batch_sizes": list(cfg.latency.batch_sizes),
+               "batch_sizes": list(cfg.latency.batch_sizes), "rollout_rounds": int(cfg.latency.rollout_rounds),
                "quality_episodes": f"{len(cfg.eval.seeds)} x {cfg.eval.n_episodes}",
                "checkpoint": cfg.checkpoint, "corde_checkpoint": cfg.corde_checkpoint,
                "vdd_checkpoint": cfg.vdd_checkpoint}
@@ -165,6 +175,12 @@ def latency_part(cfg: DictConfig, device) -> dict:
                                                                / metrics["latency_ms_per_step_corde"])
             metrics["teacher_over_corde_loop_ms_per_step"] = (metrics["loop_ms_per_step_teacher"]
                                                              / metrics["loop_ms_per_step_corde"])
+            for scheme, settings in (cfg.latency.corde_schemes or {}).items():  # the same model, other schemes
+                name = f"corde_{scheme}"
+                metrics |= step_costs(name, corde, teacher_scheme | {k: v for k, v in own.items() if k in SAMPLING_KEYS}
+                                      | dict(settings), cfg, device)
+                metrics[f"teacher_over_{name}_policy_ms_per_step"] = (metrics["latency_ms_per_step_teacher"]
+                                                                      / metrics[f"latency_ms_per_step_{name}"])
         for b in cfg.latency.batch_sizes:
             metrics[f"teacher_nfe64_over_corde_nfe1_b{b}"] = (metrics.get(f"latency_ms_teacher_nfe64_b{b}", float("nan"))
                                                               / metrics[f"latency_ms_corde_nfe1_b{b}"])
@@ -184,7 +200,7 @@ def latency_part(cfg: DictConfig, device) -> dict:
               f"{metrics['threads']} threads):")
         for row in table:
             print("  " + "  ".join(f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()))
-    for name in tables:
+    for name in step_cost_names(metrics):
         if f"loop_ms_per_step_{name}" in metrics:
             print(f"{name} per control step at its own scheme {metrics[f'scheme_{name}']} (ms, median of "
                   f"{cfg.latency.rollout_rounds} rollouts):")

@@ -8,6 +8,8 @@ from pathlib import Path
 import pytest
 import torch
 
+from corde_rl.benchmark.report import latency_section
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -125,6 +127,14 @@ def test_distill_corde_smoke_reuses_cached_demos_and_teacher(teacher_run):
     assert bench["scheme_corde"]["n_action_steps"] == 1 and bench["scheme_corde"]["warm_start"] == 0.2
     assert bench["teacher_over_corde_policy_ms_per_step"] == pytest.approx(
         bench["latency_ms_per_step_teacher"] / bench["latency_ms_per_step_corde"])
+    # the same CoRDE model at the other scheme of latency.corde_schemes: fresh plans, 4 actions, 2 calls
+    fresh = bench["scheme_corde_fresh"]
+    assert fresh["warm_start"] is None and fresh["n_action_steps"] == 4 and fresh["refine_start"] == 0.2
+    assert bench["scheme_teacher"]["n_action_steps"] == 4  # the policy's own, resolved
+    assert bench["teacher_over_corde_fresh_policy_ms_per_step"] == pytest.approx(
+        bench["latency_ms_per_step_teacher"] / bench["latency_ms_per_step_corde_fresh"])
+    report = "\n".join(latency_section(bench))
+    assert "| corde_fresh | 2 calls per fresh plan (ddim), 4 actions per plan, no warm start | 1 |" in report
     # evaluate.py takes CoRDE's own sampling from its checkpoint; the command line still wins
     for name, extra in (("eval_corde", ()), ("eval_corde_nfe2", ("eval.nfe=2",))):
         run_recipe("evaluate", f"checkpoint={base / 'corde' / 'corde.pt'}", "budget=smoke", *extra,

@@ -1,5 +1,6 @@
 """docs/results.md from the benchmark's finished cells and its latency run: tables and pictures."""
 import datetime
+import re
 from pathlib import Path
 
 import matplotlib
@@ -52,10 +53,10 @@ def scheme(rows: list[dict]) -> str:
     if not rows:
         return "—"
     r = rows[0]
-    calls = int(r.get("nfe") or 0) + (1 if r.get("refine_start") else 0)
+    calls = int(r.get("calls_per_plan", r.get("nfe")) or 0)  # a summary's nfe counts the refinement call
     warm = r.get("warm_start")
-    return (f"{calls} call{'s' if calls != 1 else ''} ({r.get('sampler', '?')}), {r.get('n_action_steps', '?')} per plan, "
-            + (f"warm {warm}" if warm else "no warm start"))
+    return (f"{calls} call{'s' if calls != 1 else ''} per fresh plan ({r.get('sampler', '?')}), "
+            f"{r.get('n_action_steps', '?')} actions per plan, " + (f"warm start {warm}" if warm else "no warm start"))
 
 
 def nested_stat(rows: list[dict], outer: str, key: str):
@@ -140,7 +141,30 @@ def latency_section(latency: dict | None) -> list[str]:
     for b in batches:
         ratio = latency.get(f"teacher_nfe64_over_corde_nfe1_b{b}")
         if ratio is not None:
-            lines.append(f"- teacher (NFE 64) / CoRDE (NFE 1) at batch {b}: **{ratio:.1f}x** (paper, Pushing: 21x)")
+            lines.append(f"- teacher (NFE 64) / CoRDE (NFE 1) at batch {b}: **{ratio:.1f}x** per chunk "
+                         "(paper, Pushing: 21x)")
+    return lines + [""] + step_cost_section(latency)
+
+
+def step_cost_section(latency: dict) -> list[str]:
+    """ms per control step of whole rollouts at each policy's (or CoRDE scheme's) execution scheme."""
+    names = [k.removeprefix("scheme_") for k in latency if k.startswith("scheme_")]
+    if not names:
+        return []
+    envs = sorted({int(m.group(1)) for k in latency if (m := re.search(r"^loop_ms_per_step_.+_b(\d+)$", k))})
+    lines = ["Per control step (whole rollouts at each policy's execution scheme, median of "
+             f"{latency.get('rollout_rounds', '?')}; ms per step of the batched env):", "",
+             "| policy | scheme | envs | policy compute | simulator | collector, rest | whole loop | teacher / it (policy) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for name in names:
+        for n in envs:
+            if f"loop_ms_per_step_{name}_b{n}" not in latency:
+                continue
+            parts = " | ".join(f"{latency[f'{part}_ms_per_step_{name}_b{n}']:.3f}"
+                               for part in ("policy", "simulator", "collector", "loop"))
+            ratio = (latency[f"policy_ms_per_step_teacher_b{n}"] / latency[f"policy_ms_per_step_{name}_b{n}"]
+                     if f"policy_ms_per_step_teacher_b{n}" in latency else float("nan"))
+            lines.append(f"| {name} | {scheme([latency[f'scheme_{name}']])} | {n} | {parts} | {ratio:.1f}x |")
     return lines + [""]
 
 

@@ -30,6 +30,8 @@ latency:
   rollouts: true      # whole rollouts at each policy's own scheme: ms per control step (policy, simulator, collector)
   rollout_envs: [1, 64]
   rollout_rounds: 3   # rollouts per number of envs (seeds 0..n-1); the median is reported
+  corde_schemes:      # the same CoRDE model timed per control step at more schemes (name -> sampling settings)
+    fresh: {warm_start: null, n_action_steps: 4, refine_start: 0.2}  # 2 calls per plan, a plan per 4 steps
 experts_bench:        # part=experts: the LoRA ensemble of distill/corde.yaml's size
   n_experts: 8
   rank: 3

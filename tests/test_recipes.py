@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from omegaconf import OmegaConf
 
 from corde_rl.benchmark.report import latency_section
 
@@ -88,7 +89,7 @@ def test_latency_benchmark(teacher_run):
     for n in (1, 64):  # whole rollouts at the teacher's own scheme: the parts add up to the loop
         parts = sum(metrics[f"{part}_ms_per_step_teacher_b{n}"] for part in ("policy", "simulator", "collector"))
         assert parts == pytest.approx(metrics[f"loop_ms_per_step_teacher_b{n}"], rel=0.05)
-    assert metrics["scheme_teacher"]["n_action_steps"] is None and metrics["scheme_teacher"]["warm_start"] == 0.3
+    assert metrics["scheme_teacher"]["n_action_steps"] == 4 and metrics["scheme_teacher"]["warm_start"] == 0.3  # resolved
 
 
 def lora_parameter_count(d_model: int, n_layers: int, n_experts: int, rank: int) -> int:
@@ -194,7 +195,8 @@ def test_benchmark_table_runs_missing_cells_once_and_writes_the_report(teacher_r
     args = ["part=table", "table.common=['budget=smoke']", "table.seeds=[0]", "table.jobs=1",
             "table.only=[diffusion_policy,beta0]", f"table.report={report}", f"table.figures={base / 'bench'}"]
     metrics, _ = run_cached("benchmark", base, "bench_run", *args)
-    assert metrics["finished"] == 2 and metrics["cells"] == 10
+    methods = OmegaConf.load(ROOT / "recipes" / "config" / "benchmark.yaml").table.methods
+    assert metrics["finished"] == 2 and metrics["cells"] == len(methods) >= 16  # every method at seed 0
     text = report.read_text()
     assert "| Diffusion Policy (teacher) |" in text and "1/1" in text and "0/1" in text
     assert "| beta = 0 at inference | " in text and (base / "bench" / "benchmark_rollouts.png").stat().st_size > 1000

@@ -56,7 +56,8 @@ def scheme(rows: list[dict]) -> str:
     calls = int(r.get("calls_per_plan", r.get("nfe")) or 0)  # a summary's nfe counts the refinement call
     warm = r.get("warm_start")
     return (f"{calls} call{'s' if calls != 1 else ''} per fresh plan ({r.get('sampler', '?')}), "
-            f"{r.get('n_action_steps', '?')} actions per plan, " + (f"warm start {warm}" if warm else "no warm start"))
+            f"{r.get('n_action_steps', '?')} action{'s' if r.get('n_action_steps') != 1 else ''} per plan, "
+            + (f"warm start {warm}" if warm else "no warm start"))
 
 
 def nested_stat(rows: list[dict], outer: str, key: str):

@@ -82,7 +82,8 @@ def test_latency_benchmark(teacher_run):
     base, run_dir, _ = teacher_run
     out = base / "bench"
     run_recipe("benchmark", "part=latency", f"checkpoint={run_dir / 'teacher.pt'}", "budget=smoke",
-               "latency.repeats=2", "latency.warmup=1", "latency.nfes=[1,8]", f"hydra.run.dir={out}")
+               "latency.repeats=2", "latency.warmup=1", "latency.nfes=[1,8]", f"hydra.run.dir={out}",
+               f"cache_dir={base / 'cache'}")  # its latency record goes there, not into the checkout's cache
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["latency_ms_teacher_nfe8_b64"] > metrics["latency_ms_teacher_nfe1_b1"] > 0
     assert "teacher_nfe8_success_rate" in metrics
@@ -122,7 +123,8 @@ def test_distill_corde_smoke_reuses_cached_demos_and_teacher(teacher_run):
     out = base / "bench_corde"
     run_recipe("benchmark", "part=latency", f"checkpoint={base / 'teacher' / 'teacher.pt'}",
                f"corde_checkpoint={base / 'corde' / 'corde.pt'}", "budget=smoke", "latency.repeats=2",
-               "latency.warmup=1", "latency.nfes=[1,64]", "latency.corde_nfes=[1,2]", f"hydra.run.dir={out}")
+               "latency.warmup=1", "latency.nfes=[1,64]", "latency.corde_nfes=[1,2]", f"hydra.run.dir={out}",
+               f"cache_dir={base / 'cache'}")
     bench = json.loads((out / "metrics.json").read_text())
     assert bench["teacher_nfe64_over_corde_nfe1_b1"] > 1 and "corde_nfe2_success_rate" in bench
     assert bench["scheme_corde"]["n_action_steps"] == 1 and bench["scheme_corde"]["warm_start"] == 0.2
@@ -158,7 +160,7 @@ def test_experts_benchmark_and_corde_checkpoint_evaluation(teacher_run):
     base, run_dir, _ = teacher_run
     out = base / "bench_experts"
     run_recipe("benchmark", "part=experts", f"checkpoint={run_dir / 'teacher.pt'}", "budget=smoke",
-               "latency.repeats=2", "latency.warmup=1", f"hydra.run.dir={out}")
+               "latency.repeats=2", "latency.warmup=1", f"hydra.run.dir={out}", f"cache_dir={run_dir.parent / 'cache'}")
     metrics = json.loads((out / "metrics.json").read_text())
     for b in (1, 64):
         assert metrics[f"loop_over_ensemble_b{b}"] == pytest.approx(metrics[f"loop_b{b}"] / metrics[f"ensemble_b{b}"])

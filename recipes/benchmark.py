@@ -10,7 +10,6 @@ batched pass against a loop over the experts, and merged top-1 against one teach
 """
 import datetime
 import json
-import re
 import statistics
 from pathlib import Path
 
@@ -19,7 +18,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from corde_rl.benchmark.cells import make_cells, read_cell, run_missing
-from corde_rl.benchmark.report import write_report
+from corde_rl.benchmark.report import step_cost_names, write_report
 from corde_rl.builders import Builder, make_task, start_run
 from corde_rl.evaluation.seeds import SAMPLING_KEYS, actor_and_env, evaluate_over_seeds, fresh_plan_nfe
 from corde_rl.evaluation.timing import timed_evaluate
@@ -138,12 +137,6 @@ def step_costs(name: str, policy, sampling: dict, cfg: DictConfig, device) -> di
     return out
 
 
-def step_cost_names(metrics: dict) -> list[str]:
-    """The policies (and CoRDE schemes) a latency run timed per control step."""
-    return [k.removeprefix("loop_ms_per_step_") for k in metrics
-            if k.startswith("loop_ms_per_step_") and not re.search(r"_b\d+$", k)]
-
-
 def latency_part(cfg: DictConfig, device) -> dict:
     fill_checkpoints(cfg)
     policy = load_teacher(cfg, device)
@@ -201,13 +194,12 @@ def latency_part(cfg: DictConfig, device) -> dict:
         for row in table:
             print("  " + "  ".join(f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()))
     for name in step_cost_names(metrics):
-        if f"loop_ms_per_step_{name}" in metrics:
-            print(f"{name} per control step at its own scheme {metrics[f'scheme_{name}']} (ms, median of "
-                  f"{cfg.latency.rollout_rounds} rollouts):")
-            for n in cfg.latency.rollout_envs:
-                print(f"  {n} envs: " + "  ".join(f"{part}={metrics[f'{part}_ms_per_step_{name}_b{n}']:.3f}"
-                                                   for part in ("policy", "simulator", "collector", "loop"))
-                      + f"  success={metrics[f'rollout_success_rate_{name}_b{n}']:.2f}")
+        print(f"{name} per control step at its own scheme {metrics[f'scheme_{name}']} (ms, median of "
+              f"{cfg.latency.rollout_rounds} rollouts):")
+        for n in cfg.latency.rollout_envs:
+            print(f"  {n} envs: " + "  ".join(f"{part}={metrics[f'{part}_ms_per_step_{name}_b{n}']:.3f}"
+                                               for part in ("policy", "simulator", "collector", "loop"))
+                  + f"  success={metrics[f'rollout_success_rate_{name}_b{n}']:.2f}")
     for key in sorted(k for k in metrics if k.startswith(("teacher_nfe64_over", "teacher_over_corde"))):
         print(f"{key}: {metrics[key]:.1f}")
     return metrics

@@ -147,9 +147,14 @@ def latency_section(latency: dict | None) -> list[str]:
     return lines + [""] + step_cost_section(latency)
 
 
+def step_cost_names(latency: dict) -> list[str]:
+    """The policies (and CoRDE schemes) a latency run timed per control step."""
+    return [k.removeprefix("scheme_") for k in latency if k.startswith("scheme_")]
+
+
 def step_cost_section(latency: dict) -> list[str]:
     """ms per control step of whole rollouts at each policy's (or CoRDE scheme's) execution scheme."""
-    names = [k.removeprefix("scheme_") for k in latency if k.startswith("scheme_")]
+    names = step_cost_names(latency)
     if not names:
         return []
     envs = sorted({int(m.group(1)) for k in latency if (m := re.search(r"^loop_ms_per_step_.+_b(\d+)$", k))})

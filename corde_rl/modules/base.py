@@ -1,8 +1,8 @@
 """The TensorDictModule every corde_rl step derives from: outputs written as they are.
 
 tensordict 0.14's ``TensorDictModule`` passes each output through ``TensorDict.from_any``, which
-looks pandas up on the import path at every call (about 0.1 ms each, the dominant cost of a
-batch-1 routing pass). Plain tensors need none of that, so they are set directly; anything else
+looks pandas up on the import path at every call (a large share of a batch-1 routing pass in a
+profile). Plain tensors need none of that, so they are set directly; anything else
 goes through the parent's path.
 """
 import torch

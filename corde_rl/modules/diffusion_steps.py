@@ -43,15 +43,18 @@ class _Noising(nn.Module):
         t = torch.randint(self.low, self.high, action.shape[:1], device=action.device)
         noise = torch.randn_like(action)
         noisy = self.schedule.add_noise(action, noise, t)
-        chain_t, chain_x = t, noisy
-        if self.fresh_fraction > 0:  # rows that start a plan from noise alone, as the sampler's fresh_start does
-            fresh = torch.rand(action.shape[:1], device=action.device) < self.fresh_fraction
-            rows = fresh.reshape(-1, *([1] * (action.dim() - 1)))
-            t = torch.where(fresh, torch.full_like(t, self.fresh_step), t)
-            noisy = torch.where(rows, self.schedule.add_noise(torch.zeros_like(action), noise, t), noisy)
-            chain_t = torch.where(fresh, torch.full_like(t, self.last_step), t)
-            chain_x = torch.where(rows, self.schedule.add_noise(torch.zeros_like(action), noise, chain_t), noisy)
-        return (t, noise, noisy, chain_t, chain_x) if self.chain_start else (t, noise, noisy)
+        if self.fresh_fraction == 0:
+            return (t, noise, noisy, t, noisy) if self.chain_start else (t, noise, noisy)
+        # rows that start a plan from noise alone, as the sampler's fresh_start does
+        fresh = torch.rand(action.shape[:1], device=action.device) < self.fresh_fraction
+        rows = fresh.reshape(-1, *([1] * (action.dim() - 1)))
+        pure = lambda step: self.schedule.add_noise(torch.zeros_like(action), noise, step)  # noqa: E731
+        t = torch.where(fresh, torch.full_like(t, self.fresh_step), t)
+        noisy = torch.where(rows, pure(t), noisy)
+        if not self.chain_start:
+            return t, noise, noisy
+        chain_t = torch.where(fresh, torch.full_like(t, self.last_step), t)
+        return t, noise, noisy, chain_t, torch.where(rows, pure(chain_t), noisy)
 
 
 CHAIN_KEYS = ("chain_timestep", "chain_start")

@@ -106,7 +106,7 @@ class Builder:
                 episodes = task.demonstrations(key["n_demos"], key["seed"], progress=bar, **demo)
             td = demos_to_tensordict(episodes)
             save_dataset(td, path / "data")
-            stats = replay_demos(task, td)
+            stats = replay_demos(task, td) | dict(task.last_demo_stats)
             (path / "stats.json").write_text(json.dumps(stats, indent=2))
 
         art = self._record(cached(self.cache_dir, "demos", config=key, build=build))
@@ -264,7 +264,7 @@ class Builder:
         e = self.cfg.distill.eval
         own = {"nfe": int(e.nfe), "sampler": str(e.sampler), "fresh_start": float(self.cfg.distill.fresh_start),
                "warm_start": e.get("warm_start"), "refine_start": e.get("refine_start"),
-               "n_action_steps": e.get("n_action_steps")}
+               "n_action_steps": e.get("n_action_steps"), "noise_persistence": e.get("noise_persistence")}
         return {k: v for k, v in own.items() if v is not None}  # a null key leaves eval/*'s value
 
     # VDD
@@ -299,7 +299,7 @@ class Builder:
         e = self.cfg.eval
         out = {"nfe": e.nfe, "sampler": str(e.sampler), "warm_start": e.get("warm_start"),
                "fresh_start": e.get("fresh_start"), "refine_start": e.get("refine_start"),
-               "n_action_steps": e.get("n_action_steps")}
+               "n_action_steps": e.get("n_action_steps"), "noise_persistence": e.get("noise_persistence")}
         return out | {k: v for k, v in (overrides or {}).items() if v is not None}
 
     def evaluate(self, policy, sampling: dict | None = None):

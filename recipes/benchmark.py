@@ -17,7 +17,7 @@ import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from corde_rl.benchmark.cells import make_cells, read_cell, run_missing
+from corde_rl.benchmark.cells import make_cells, read_cell, run_missing, without_nulls
 from corde_rl.benchmark.report import step_cost_names, write_report
 from corde_rl.builders import Builder, make_task, start_run
 from corde_rl.evaluation.seeds import SAMPLING_KEYS, actor_and_env, evaluate_over_seeds, fresh_plan_nfe
@@ -35,11 +35,11 @@ CHECKPOINTS = {"checkpoint": ("diffusion_policy", "teacher.pt"), "corde_checkpoi
 
 
 def composed_config_key(recipe: str, overrides: list[str]) -> str:
-    """A hash of the config the recipe will run with (run-place keys left out)."""
+    """A hash of the config the recipe will run with (run-place keys and null settings left out)."""
     from hydra import compose
 
     composed = OmegaConf.to_container(compose(config_name=recipe, overrides=overrides), resolve=True)
-    return config_hash({k: v for k, v in composed.items() if k not in ("cache_dir", "progress", "logger")})
+    return config_hash(without_nulls({k: v for k, v in composed.items() if k not in ("cache_dir", "progress", "logger")}))
 
 
 def table_cells(cfg: DictConfig) -> list:

@@ -43,6 +43,14 @@ class Cell:
         return Path(cells_dir) / self.method / f"seed{self.seed}_{key}"
 
 
+def without_nulls(tree):
+    """``tree`` with every null leaf dropped: a setting left null is the same as one absent (so a new
+    option whose null default keeps the old behaviour does not make every cell new)."""
+    if isinstance(tree, dict):
+        return {k: without_nulls(v) for k, v in tree.items() if v is not None}
+    return tree
+
+
 def make_cells(methods: dict, seeds, common: list[str], fingerprint=None) -> list[Cell]:
     """Every method (name -> {recipe, overrides}) at every seed, seeds outermost (a partial run
     then covers every method at the first seeds). ``fingerprint(recipe, overrides)`` -> str, if

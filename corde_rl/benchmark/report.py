@@ -18,13 +18,16 @@ LABELS = {"diffusion_policy": "Diffusion Policy (teacher)", "vdd": "VDD", "evide
           "no_assignment": "no assignment start (P_CE random, EM from step 0)",
           "score_evidence": "score-unit evidence (not relative)", "oracle_concepts": "oracle concepts (phase labels)",
           "oracle_no_assignment": "oracle concepts, no assignment start",
-          "diffusion_policy_fresh": "Diffusion Policy (teacher), fresh plans", "corde_fresh": "CoRDE, fresh plans"}
+          "diffusion_policy_fresh": "Diffusion Policy (teacher), fresh plans", "corde_fresh": "CoRDE, fresh plans",
+          "diffusion_policy_fresh_correlated": "Diffusion Policy (teacher), fresh plans, correlated noise",
+          "corde_fresh_correlated": "CoRDE, fresh plans, correlated noise"}
 # the paper's ablation figures (its hardware and data), never ours; per-task figures: Task.paper_figures
 PAPER_PPL = {"corde": 3.6, "identity_pce": 2.3, "fixed_lambda": 1.4, "evidence_only": 2.9, "router_e2e": 1.1}
 MAIN = ("diffusion_policy", "vdd", "evidence_only", "corde")
 ABLATIONS = ("corde", "evidence_only", "no_assignment", "score_evidence", "paper", "identity_pce", "oracle_concepts",
              "oracle_no_assignment", "fixed_lambda", "evidence_only_random_b", "router_e2e", "beta0")
-FRESH = ("diffusion_policy_fresh", "corde_fresh")  # the same models, every plan from noise (no warm start)
+# the same models, every plan from noise (no warm start), with independent or AR(1)-correlated plan noise
+FRESH = ("diffusion_policy_fresh", "corde_fresh", "diffusion_policy_fresh_correlated", "corde_fresh_correlated")
 
 
 def by_method(results: dict) -> dict:
@@ -57,7 +60,8 @@ def scheme(rows: list[dict]) -> str:
     warm = r.get("warm_start")
     return (f"{calls} call{'s' if calls != 1 else ''} per fresh plan ({r.get('sampler', '?')}), "
             f"{r.get('n_action_steps', '?')} action{'s' if r.get('n_action_steps') != 1 else ''} per plan, "
-            + (f"warm start {warm}" if warm else "no warm start"))
+            + (f"warm start {warm}" if warm else "no warm start")
+            + (f", plan noise AR(1) rho {r['noise_persistence']}" if r.get("noise_persistence") is not None else ""))
 
 
 def nested_stat(rows: list[dict], outer: str, key: str):

@@ -73,6 +73,15 @@ def one_of(cfg: Config, name: str, choices) -> None:
     need(cfg, name, getattr(cfg, name) in choices, f"must be one of {sorted(choices)}")
 
 
+def unit_interval(cfg: Config, name: str, null: str | None = None) -> None:
+    """A number in [0, 1]; ``null`` says what null means (None: null not allowed)."""
+    value = getattr(cfg, name)
+    if value is None and null is not None:
+        return
+    need(cfg, name, value is not None and 0.0 <= value <= 1.0,
+         "must be a number in [0, 1]" + (f" (null: {null})" if null else ""))
+
+
 def fraction(cfg: Config, name: str, null: str | None = None) -> None:
     """A fraction of the schedule in (0, 1]; ``null`` says what null means (None: null not allowed)."""
     value = getattr(cfg, name)

@@ -7,7 +7,7 @@ from typing import ClassVar
 
 import torch
 
-from corde_rl.config.base import Config, ConfigError, at_least, fraction, join, need, one_of
+from corde_rl.config.base import Config, ConfigError, at_least, fraction, join, need, one_of, unit_interval
 from corde_rl.diffusion.samplers import SAMPLERS
 from corde_rl.diffusion.schedule import PREDICTION_TYPES
 
@@ -216,6 +216,7 @@ class EvalConfig(Config):
     n_action_steps: int | None = None
     fresh_start: float | None = None
     refine_start: float | None = None
+    noise_persistence: float | None = None
 
     def check(self) -> None:
         positive(self, "n_episodes")
@@ -226,6 +227,7 @@ class EvalConfig(Config):
         at_least(self, "n_action_steps", low=1, null="data.n_action_steps")
         fraction(self, "fresh_start", null="the last step")
         fraction(self, "refine_start", null="no refinement")
+        unit_interval(self, "noise_persistence", null="every plan draws its own noise")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -239,6 +241,7 @@ class DistillEvalConfig(Config):
     n_action_steps: int | None = 1
     refine_start: float | None = None
     warm_start: float | None = 0.2
+    noise_persistence: float | None = None
     nfe_sweep: tuple[int, ...] = ()
 
     def check(self) -> None:
@@ -247,6 +250,7 @@ class DistillEvalConfig(Config):
         at_least(self, "n_action_steps", low=1, null="eval.n_action_steps")
         fraction(self, "warm_start", null="eval.warm_start")
         fraction(self, "refine_start", null="eval.refine_start")
+        unit_interval(self, "noise_persistence", null="eval.noise_persistence")
         need(self, "nfe_sweep", min(self.nfe_sweep, default=1) >= 1, "every entry must be an integer >= 1")
 
 

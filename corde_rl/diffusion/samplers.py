@@ -29,11 +29,12 @@ def sample(model: Callable[[torch.Tensor, torch.Tensor], torch.Tensor], schedule
            shape: tuple[int, ...], nfe: int, sampler: str = "ancestral", prediction_type: str = "epsilon",
            clip: float | None = 1.0, generator: torch.Generator | None = None,
            device: torch.device | str = "cpu", x_init: torch.Tensor | None = None,
-           t_start: int | None = None) -> torch.Tensor:
+           t_start: int | None = None, noise: torch.Tensor | None = None) -> torch.Tensor:
     """Draws x0 of ``shape``; ``model(x_t, t)`` returns the prediction for a batch of t [shape[0]].
 
     With ``x_init`` and ``t_start`` the chain starts from ``x_init`` noised to step ``t_start``
     (SDEdit-style warm start) instead of pure noise, and the NFE steps span [t_start, 0].
+    ``noise`` (standard normal, ``shape``) replaces the chain's first draw (later ancestral draws stay random).
     """
     if sampler not in SAMPLERS:
         raise ValueError(f"unknown sampler '{sampler}', expected one of {sorted(SAMPLERS)}")
@@ -41,7 +42,12 @@ def sample(model: Callable[[torch.Tensor, torch.Tensor], torch.Tensor], schedule
         raise ValueError("x_init and t_start must be given together")
     eta = SAMPLERS[sampler]
     steps = sampling_timesteps(schedule.num_steps, nfe, t_start)
-    x = torch.randn(shape, generator=generator, device=device)
+    if noise is None:
+        x = torch.randn(shape, generator=generator, device=device)
+    elif tuple(noise.shape) != tuple(shape):
+        raise ValueError(f"noise has shape {list(noise.shape)}, expected {list(shape)}")
+    else:
+        x = noise.to(device)
     if x_init is not None:
         x = schedule.add_noise(x_init, x, torch.full(shape[:1], t_start, device=device, dtype=torch.long))
     for i, t_now in enumerate(steps):

@@ -37,7 +37,7 @@ def replay_demos(task, dataset) -> dict:
     env draws random starts: a recorded episode cannot be replayed from another start)."""
     starts, ends = episode_bounds(dataset["episode"].numpy())
     lengths = ends - starts
-    if float(task.settings.get("start_noise", 0.0)) > 0:
+    if not task.demos_replayable:
         return {"n_demos": int(len(starts)), "n_steps": int(dataset.batch_size[0]), "demo_replayed": False,
                 "demo_length_min": int(lengths.min()), "demo_length_max": int(lengths.max()),
                 "demo_length_mean": float(lengths.mean())}

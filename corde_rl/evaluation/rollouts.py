@@ -43,10 +43,12 @@ class RolloutResult:
 
 
 def with_primer(env, actor):
-    """``env`` with the actor's chunk primer, unless it already carries ``action_chunk``."""
-    if "action_chunk" in env.full_state_spec.keys() or "action_chunk" in env.observation_spec.keys():
+    """``env`` with the actor's chunk primer, unless it already carries every key the primer adds."""
+    primer = actor.primer(device=env.device)
+    carried = set(env.full_state_spec.keys()) | set(env.observation_spec.keys())
+    if set(primer.primers.keys()) <= carried:
         return env
-    return TransformedEnv(env, actor.primer(device=env.device), auto_unwrap=False)
+    return TransformedEnv(env, primer, auto_unwrap=False)
 
 
 def first_episode_end(batch) -> tuple[np.ndarray, np.ndarray]:

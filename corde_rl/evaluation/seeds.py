@@ -6,7 +6,7 @@ from corde_rl.envs.transforms import policy_env
 from corde_rl.evaluation.rollouts import RolloutResult, evaluate
 from corde_rl.policies.actor import make_actor
 
-SAMPLING_KEYS = ("nfe", "sampler", "fresh_start", "warm_start", "refine_start", "n_action_steps")
+SAMPLING_KEYS = ("nfe", "sampler", "fresh_start", "warm_start", "refine_start", "n_action_steps", "noise_persistence")
 
 
 def fresh_plan_nfe(policy, nfe: int | None, fresh_start: float | None, refine_start: float | None = None) -> int:
@@ -64,7 +64,7 @@ def evaluate_over_seeds(policy, task, *, seeds, n_episodes: int, device="cpu", p
     summary = summarise(per_seed, ("success_rate", "task_entropy", "mean_episode_length") + tuple(f"{k}_rate" for k in task.failure_keys))
     summary |= {"nfe": nfe, "sampler": sampling.get("sampler", "ancestral"), "warm_start": sampling.get("warm_start"),
                 "fresh_start": sampling.get("fresh_start"), "refine_start": sampling.get("refine_start"),
-                "n_action_steps": n_action_steps,
+                "noise_persistence": sampling.get("noise_persistence"), "n_action_steps": n_action_steps,
                 "n_episodes": int(n_episodes), "seeds": seeds,
                 "clipped_actions": int(sum(m["clipped_actions"] for m in per_seed))}
     return summary, per_seed, results

@@ -18,6 +18,7 @@ from torch import nn
 
 from corde_rl.diffusion import SAMPLERS
 from corde_rl.modules.base import CoRDEModule
+from corde_rl.utils.generator import SeededGenerator
 
 
 class _NormaliseObservation(nn.Module):
@@ -97,6 +98,7 @@ class ChunkSampler(TensorDictModuleBase):
     level a ``warm_chunk`` (the rest of the previous plan, when the actor passes one) is noised to;
     ``refine_start``: one more call that re-noises the new plan to that level with fresh noise and
     jumps back (consistency-style two-step sampling: one extra network call per plan).
+    A ``plan_noise`` entry [B, H, A] (an actor's held noise) replaces the chain's first noise draw.
     The random generator is this module's own; ``manual_seed`` makes a rollout reproducible.
     """
 
@@ -116,20 +118,13 @@ class ChunkSampler(TensorDictModuleBase):
         self.routed, self.observation_key, self.plan_key = routed, observation_key, plan_key
         self.in_keys = [observation_key] + (["expert_index", "expert_weights"] if routed else [])
         self.out_keys = [plan_key]
-        self._seed, self._generator = None, None
+        self._generator = SeededGenerator()
 
     def manual_seed(self, seed: int | None) -> None:
-        self._seed, self._generator = seed, None
-
-    def _generator_on(self, device) -> torch.Generator | None:
-        if self._seed is None:
-            return None
-        if self._generator is None or self._generator.device != torch.device(device):
-            self._generator = torch.Generator(device=device).manual_seed(int(self._seed))
-        return self._generator
+        self._generator.manual_seed(seed)
 
     def sampling(self, device, warm: bool) -> dict:
-        return dict(nfe=self.nfe, sampler=self.sampler, generator=self._generator_on(device),
+        return dict(nfe=self.nfe, sampler=self.sampler, generator=self._generator.get(device),
                     warm_start=self.warm_start if warm else None, fresh_start=self.fresh_start)
 
     @torch.no_grad()
@@ -138,9 +133,10 @@ class ChunkSampler(TensorDictModuleBase):
         warm = td.get("warm_chunk", None)
         if warm is not None and self.warm_start is None:
             raise ValueError("a warm_chunk was passed but this sampler has warm_start=None")
-        plan = self._draw(td, obs, self.sampling(obs.device, warm is not None) | {"warm_chunk": warm})
+        noise = td.get("plan_noise", None)
+        plan = self._draw(td, obs, self.sampling(obs.device, warm is not None) | {"warm_chunk": warm, "noise": noise})
         if self.refine_start is not None:
-            refine = dict(nfe=1, sampler=self.sampler, generator=self._generator_on(obs.device),
+            refine = dict(nfe=1, sampler=self.sampler, generator=self._generator.get(obs.device),
                           warm_start=self.refine_start, fresh_start=None, warm_chunk=plan)
             plan = self._draw(td, obs, refine)
         return td.set(self.plan_key, plan)

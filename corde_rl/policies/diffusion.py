@@ -54,7 +54,8 @@ class DiffusionPolicy(nn.Module):
     @torch.no_grad()
     def sample_chunk(self, observation: torch.Tensor, *, nfe: int | None = None, sampler: str = "ancestral",
                      generator: torch.Generator | None = None, warm_chunk: torch.Tensor | None = None,
-                     warm_start: float | None = None, fresh_start: float | None = None) -> torch.Tensor:
+                     warm_start: float | None = None, fresh_start: float | None = None,
+                     noise: torch.Tensor | None = None) -> torch.Tensor:
         """Raw observation history [B, n_obs, O] -> raw action chunk [B, horizon, A].
 
         ``warm_chunk`` (raw [B, horizon, A], e.g. the unexecuted rest of the previous plan) with
@@ -62,9 +63,10 @@ class DiffusionPolicy(nn.Module):
         ``warm_start`` of the schedule. ``fresh_start`` in (0, 1]: a plan without a warm chunk
         starts from pure noise scaled to that fraction of the schedule (the zero chunk, noised),
         not from the last step, where one epsilon step is ill-conditioned. NFE counts the steps taken.
+        ``noise`` (normalised units, [B, horizon, A]) is the chain's first noise draw, when given.
         """
         return self.sample_with(self, observation, nfe=nfe, sampler=sampler, generator=generator, warm_chunk=warm_chunk,
-                                warm_start=warm_start, fresh_start=fresh_start)
+                                warm_start=warm_start, fresh_start=fresh_start, noise=noise)
 
     def start_step(self, fraction: float, what: str = "fraction") -> int:
         """The schedule step a chain started at ``fraction`` of the schedule begins from."""
@@ -76,7 +78,8 @@ class DiffusionPolicy(nn.Module):
     @torch.no_grad()
     def sample_with(self, model, observation: torch.Tensor, *, nfe: int | None = None, sampler: str = "ancestral",
                     generator: torch.Generator | None = None, warm_chunk: torch.Tensor | None = None,
-                    warm_start: float | None = None, fresh_start: float | None = None) -> torch.Tensor:
+                    warm_start: float | None = None, fresh_start: float | None = None,
+                    noise: torch.Tensor | None = None) -> torch.Tensor:
         """``sample_chunk`` with another predictor ``model(noisy_action, obs_norm, timestep)`` (e.g.
         a routed mixture of experts) in place of this policy's denoiser; same schedule, normalisers."""
         self.check_observation(observation)
@@ -98,7 +101,7 @@ class DiffusionPolicy(nn.Module):
             nfe = min(nfe, t_start + 1)
         x = sample(lambda x_t, t: model(x_t, obs, t), self.schedule, shape=shape,
                    nfe=nfe, sampler=sampler, prediction_type=self.prediction_type, clip=self.clip_sample,
-                   generator=generator, device=obs.device, x_init=x_init, t_start=t_start)
+                   generator=generator, device=obs.device, x_init=x_init, t_start=t_start, noise=noise)
         return self.action_normalizer.unnormalize(x)
 
     def make_planner(self, *, nfe: int | None = None, sampler: str = "ancestral", fresh_start: float | None = None,

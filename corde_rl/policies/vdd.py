@@ -43,7 +43,7 @@ class VDDPolicy(nn.Module):
     @torch.no_grad()
     def sample_chunk(self, observation: torch.Tensor, *, nfe=None, sampler=None,
                      generator: torch.Generator | None = None, warm_chunk=None, warm_start=None,
-                     fresh_start=None) -> torch.Tensor:
+                     fresh_start=None, noise=None) -> torch.Tensor:
         if observation.dim() != 3 or tuple(observation.shape[1:]) != (self.n_obs_steps, self.obs_dim):
             raise ValueError(f"observation has shape {list(observation.shape)}, "
                              f"expected [B, {self.n_obs_steps}, {self.obs_dim}]")

@@ -37,6 +37,8 @@ class Task(ABC):
     demo_defaults: ClassVar[dict] = {}  # demonstrator settings (the config's task.demo.*) and their defaults
     title: ClassVar[str] = ""  # the name in reports (default: ``name``)
     paper_figures: ClassVar[dict] = {}  # method -> (success, task entropy) as the CoRDE paper prints them
+    group_key: ClassVar[str | None] = None  # an env output [N] (int64) naming each row's sub-task, if any
+    last_demo_stats: dict = {}  # what ``demonstrations`` reports beside the episodes (e.g. success before filtering)
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -54,6 +56,16 @@ class Task(ABC):
     def max_steps(self) -> int:
         """Steps after which an episode is truncated (what evaluation budgets per episode)."""
         return int(self.settings["max_steps"])
+
+    @property
+    def groups(self) -> list[str] | None:
+        """The sub-tasks' names (index = the ``group_key`` value), or None for a single task."""
+        return None
+
+    @property
+    def demos_replayable(self) -> bool:
+        """Whether a recorded episode replays in a fresh env (not when each episode had its own start)."""
+        return float(self.settings.get("start_noise", 0.0)) == 0.0
 
     @abstractmethod
     def make_env(self, num_envs: int = 1, device="cpu", seed: int | None = None) -> EnvBase:

@@ -32,6 +32,7 @@ latency:
   rollout_rounds: 3   # rollouts per number of envs (seeds 0..n-1); the median is reported
   corde_schemes:      # the same CoRDE model timed per control step at more schemes (name -> sampling settings)
     fresh: {warm_start: null, n_action_steps: 4, refine_start: 0.2}  # 2 calls per plan, a plan per 4 steps
+    fresh_correlated: {warm_start: null, n_action_steps: 4, refine_start: 0.2, noise_persistence: 0.8}
 experts_bench:        # part=experts: the LoRA ensemble of distill/corde.yaml's size
   n_experts: 8
   rank: 3
@@ -72,3 +73,11 @@ table:                # part=table: each method at each seed, one cell each, cac
     diffusion_policy_fresh: {recipe: train_teacher, overrides: [eval.warm_start=null]}
     corde_fresh: {recipe: distill_corde, overrides: [distill=corde, eval.warm_start=null, distill.eval.warm_start=null,
                                                      distill.eval.n_action_steps=4, distill.eval.refine_start=0.2]}
+    # as the two above, with each env's plan noise AR(1) over its plans (rho 0.8); the teacher by 16-step DDIM,
+    # which maps correlated noise to correlated plans (ancestral sampling re-draws noise at every step)
+    diffusion_policy_fresh_correlated: {recipe: train_teacher, overrides: [eval.warm_start=null, eval.sampler=ddim,
+                                                                           eval.nfe=16, eval.noise_persistence=0.8]}
+    corde_fresh_correlated: {recipe: distill_corde, overrides: [distill=corde, eval.warm_start=null,
+                                                                distill.eval.warm_start=null, distill.eval.n_action_steps=4,
+                                                                distill.eval.refine_start=0.2,
+                                                                distill.eval.noise_persistence=0.8]}

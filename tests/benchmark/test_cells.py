@@ -3,7 +3,7 @@ import json
 
 import pytest
 
-from corde_rl.benchmark.cells import make_cells, read_cell
+from corde_rl.benchmark.cells import make_cells, read_cell, without_nulls
 
 METHODS = {"dp": {"recipe": "train_teacher"}, "corde": {"recipe": "distill_corde", "overrides": ["distill=corde"]}}
 
@@ -31,3 +31,12 @@ def test_a_changed_config_is_a_new_cell_and_a_cell_is_done_only_with_its_metrics
 def test_an_unknown_recipe_is_refused():
     with pytest.raises(ValueError, match="recipe must be one of"):
         make_cells({"x": {"recipe": "train_everything"}}, [0], [])
+
+
+def test_null_settings_do_not_change_a_config_key():
+    from corde_rl.utils.cache import config_hash
+
+    old = {"eval": {"nfe": 1, "warm_start": 0.2}, "seeds": [0, None]}
+    new = {"eval": {"nfe": 1, "warm_start": 0.2, "noise_persistence": None}, "seeds": [0, None]}
+    assert without_nulls(new) == old and config_hash(without_nulls(new)) == config_hash(without_nulls(old))
+    assert without_nulls({"eval": {"noise_persistence": 0.8}}) != without_nulls({"eval": {}})

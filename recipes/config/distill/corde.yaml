@@ -39,4 +39,5 @@ eval:                 # CoRDE's own sampling; a null key takes eval/*'s value (t
   n_action_steps: 1   # a one-call plan is cheap enough to replan at every step
   refine_start: null  # e.g. 0.2: each plan refined once from its own re-noised version (NFE + 1)
   warm_start: 0.2     # each replan: the rest of the previous plan noised to 20 % of the schedule, one jump
+  noise_persistence: null  # AR(1) plan noise per env (see eval/default.yaml); null: eval's
   nfe_sweep: []      # more NFEs to evaluate on the seeds of eval/* (e.g. [2, 4, 8]; benchmark.py part=latency sweeps them)

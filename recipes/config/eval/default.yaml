@@ -7,5 +7,7 @@ warm_start: 0.3       # replans start from the rest of the previous plan noised 
                       # (SDEdit-style; keeps consecutive chunks in one mode); null: every plan from noise
 n_action_steps: null  # actions executed per plan; null: the policy's own (data.n_action_steps)
 refine_start: null    # one more call per plan: the new plan re-noised to this fraction, then denoised (2-step)
+noise_persistence: null  # rho in [0, 1]: each env's plan noise is AR(1) over its plans (1: one noise per
+                         # episode); every plan is still from noise, correlated plans keep one mode; null: independent
 fresh_start: null     # a plan without a warm chunk starts from noise at this fraction of the schedule
                       # (null: the last step); few-step students need a well-conditioned first step

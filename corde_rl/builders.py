@@ -10,6 +10,7 @@
 Each artefact is built once per fingerprint (``corde_rl.utils.cache.cached``); ``b.fingerprints``
 holds those of this run.
 """
+import hashlib
 import json
 from pathlib import Path
 
@@ -91,10 +92,13 @@ class Builder:
 
     # demonstrations
     def demos(self):
-        """The task's demonstrations for ``cfg.data`` / ``cfg.task.demo`` (generated once, then reused)."""
+        """The task's demonstrations for ``cfg.data`` / ``cfg.task.demo`` (generated once, then reused), or
+        those of the HDF5 file ``cfg.data.hdf5`` (keyed by its content)."""
         if self._dataset is not None:
             return self._dataset
         cfg, task = self.cfg, self.task
+        if cfg.data.get("hdf5"):
+            return self._demos_from_hdf5(Path(cfg.data.hdf5), cfg.data.get("hdf5_obs_keys"))
         demo = task.check_demo_settings(container(cfg.task.get("demo") or {}))
         key = {"task": task.name, "env": task.settings, "scene": task.fingerprint(), "demo": demo,
                "n_demos": int(cfg.data.n_demos), "seed": int(cfg.data.seed)}
@@ -109,9 +113,26 @@ class Builder:
             stats = replay_demos(task, td) | dict(task.last_demo_stats)
             (path / "stats.json").write_text(json.dumps(stats, indent=2))
 
-        art = self._record(cached(self.cache_dir, "demos", config=key, build=build))
+        return self._load_demos(cached(self.cache_dir, "demos", config=key, build=build))
+
+    def _demos_from_hdf5(self, file: Path, obs_keys):
+        from corde_rl.data.hdf5 import read_hdf5
+
+        keys = None if obs_keys is None else [str(k) for k in obs_keys]
+        key = {"hdf5_sha256": hashlib.sha256(file.read_bytes()).hexdigest(), "obs_keys": keys}
+
+        def build(path: Path) -> None:
+            td = read_hdf5(file, obs_keys=keys)
+            save_dataset(td, path / "data")
+            stats = replay_demos(self.task, td, replay=False) | {"hdf5": str(file)}
+            (path / "stats.json").write_text(json.dumps(stats, indent=2))
+
+        return self._load_demos(cached(self.cache_dir, "demos", config=key, build=build))
+
+    def _load_demos(self, artefact):
+        art = self._record(artefact)
         self.demo_stats = json.loads((art.path / "stats.json").read_text()) | {"path": str(art.path / "data")}
-        self._dataset = load_dataset(art.path / "data", task.obs_dim, task.action_dim)
+        self._dataset = load_dataset(art.path / "data", self.task.obs_dim, self.task.action_dim)
         return self._dataset
 
     def replay_buffer(self, batch_size: int | None = None):

@@ -2,6 +2,8 @@
 
     python recipes/make_demos.py data.n_demos=960
     python recipes/make_demos.py task=reach
+    python recipes/make_demos.py task=mt10 export_hdf5=mt10.hdf5   # robomimic-style HDF5, e.g. to edit and
+    python recipes/train_teacher.py task=mt10 data.hdf5=mt10.hdf5    # train from (any user's file alike)
 """
 import json
 
@@ -28,6 +30,11 @@ def main(cfg: DictConfig) -> dict:
         plot_rollouts(b.task, paths, success=np.ones(len(paths), dtype=bool), modes=modes,
                       path=run_dir / "demos.png",
                       title=f"{stats['n_demos']} demonstrations, {stats.get('modes_present', '?')} modes")
+    if cfg.get("export_hdf5"):
+        from corde_rl.data.hdf5 import write_hdf5
+
+        stats = stats | {"hdf5": str(write_hdf5(dataset, cfg.export_hdf5, env_args={"task": b.task.name,
+                                                                                     "env": b.task.settings}))}
     (run_dir / "metrics.json").write_text(json.dumps(stats | {"task": b.task.name}, indent=2))
     print(json.dumps(stats, indent=2))
     return stats

@@ -262,3 +262,16 @@ def test_every_recipe_takes_logger_device_budget_and_run_dir(recipe, tmp_path):
         cfg = compose(config_name=recipe, overrides=overrides[:-1], return_hydra_config=False)
     assert cfg.logger.backend == "wandb" and cfg.device == "cpu" and cfg.eval.n_episodes == 8
     validate_config(cfg)
+
+
+def test_hdf5_export_then_training_from_the_file(tmp_path):
+    """make_demos writes robomimic-style HDF5; train_teacher trains from that file (keyed by its content)."""
+    common = ("task=reach", "budget=smoke", f"cache_dir={tmp_path / 'cache'}", "progress=false")
+    file = tmp_path / "reach.hdf5"
+    run_recipe("make_demos", *common, f"export_hdf5={file}", f"hydra.run.dir={tmp_path / 'demos'}")
+    made = json.loads((tmp_path / "demos" / "metrics.json").read_text())
+    run_recipe("train_teacher", *common, f"data.hdf5={file}", f"hydra.run.dir={tmp_path / 'teacher'}")
+    teacher = json.loads((tmp_path / "teacher" / "metrics.json").read_text())
+    assert teacher["demo_n_steps"] == made["n_steps"] and teacher["demo_hdf5"] == str(file)
+    demos = sorted((tmp_path / "cache" / "demos").iterdir())
+    assert len([d for d in demos if d.is_dir()]) == 2  # the scripted set and the file's own

@@ -3,6 +3,7 @@ defaults (the groups' default choices; distill: corde.yaml) and the values each 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import ClassVar
 
 import torch
@@ -77,9 +78,13 @@ class DataConfig(Config):
     horizon: int = 16
     n_action_steps: int = 4
     batch_size: int = 256
+    hdf5: str | None = None
+    hdf5_obs_keys: tuple[str, ...] | None = None
 
     def check(self) -> None:
         positive(self, "n_demos", "n_obs_steps", "horizon", "batch_size")
+        if self.hdf5 is not None:
+            need(self, "hdf5", Path(self.hdf5).is_file(), "must be the path of an existing HDF5 file (null: scripted demos)")
         at_least(self, "seed", low=0)
         need(self, "n_action_steps", 1 <= self.n_action_steps <= self.horizon,
              f"must be an integer in [1, data.horizon={self.horizon}]")

@@ -2,7 +2,7 @@
 
 Keys: ``observation`` [T, obs_dim], ``action`` [T, act_dim], ``episode`` [T] (episodes are
 contiguous blocks), ``step`` [T] (index inside its episode), and ``("meta", ...)``: the
-demonstrator's labels (``mode``, ``phase``), kept for analysis only. Training code must
+demonstrator's labels (``mode``, ``phase``, ``task``), kept for analysis (and ``task`` for balanced sampling) only. Training code must
 drop ``meta`` (``training_view``).
 """
 from pathlib import Path
@@ -16,7 +16,7 @@ REQUIRED_KEYS = ("observation", "action", "episode", "step")
 
 def demos_to_tensordict(demos: list[dict]) -> TensorDict:
     """Stacks demonstrator outputs (dicts with observation, action and the optional labels phase [T],
-    mode) into steps; the labels go under ``meta``."""
+    mode, task) into steps; the labels go under ``meta``."""
     if not demos:
         raise ValueError("no demonstrations to stack")
     lengths = torch.as_tensor([len(d["action"]) for d in demos])
@@ -24,8 +24,9 @@ def demos_to_tensordict(demos: list[dict]) -> TensorDict:
     meta = {}
     if all("phase" in d for d in demos):
         meta["phase"] = cat("phase", torch.int64)
-    if all("mode" in d for d in demos):
-        meta["mode"] = torch.repeat_interleave(torch.as_tensor([int(d["mode"]) for d in demos]), lengths)
+    for label in ("mode", "task"):  # per-episode labels, repeated over the episode's steps
+        if all(label in d for d in demos):
+            meta[label] = torch.repeat_interleave(torch.as_tensor([int(d[label]) for d in demos]), lengths)
     td = TensorDict({
         "observation": cat("observation", torch.float32),
         "action": cat("action", torch.float32),

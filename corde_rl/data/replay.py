@@ -14,14 +14,16 @@ from torchrl.envs import Transform
 
 
 class EpisodeWindowSampler(Sampler):
-    """Samples anchor steps uniformly and returns [B, n_obs_steps + horizon - 1] indices."""
+    """Samples anchor steps (uniformly, or by per-step ``weights``) and returns [B, n_obs_steps + horizon - 1] indices."""
 
-    def __init__(self, n_obs_steps: int, horizon: int, episode_key: str = "episode", generator=None):
+    def __init__(self, n_obs_steps: int, horizon: int, episode_key: str = "episode", generator=None,
+                 weights: torch.Tensor | None = None):
         super().__init__()
         if n_obs_steps < 1 or horizon < 1:
             raise ValueError(f"n_obs_steps and horizon must be >= 1, got {n_obs_steps}, {horizon}")
         self.n_obs_steps, self.horizon, self.episode_key = n_obs_steps, horizon, episode_key
         self.generator = generator
+        self.weights = None if weights is None else torch.as_tensor(weights, dtype=torch.float64)
         self._bounds = None
 
     def extend(self, index) -> None:
@@ -40,7 +42,12 @@ class EpisodeWindowSampler(Sampler):
 
     def sample(self, storage, batch_size: int):
         first, last = self._episode_bounds(storage)
-        anchor = torch.randint(len(first), (batch_size,), generator=self.generator)
+        if self.weights is None:
+            anchor = torch.randint(len(first), (batch_size,), generator=self.generator)
+        elif len(self.weights) != len(first):
+            raise ValueError(f"the sampler has {len(self.weights)} step weights for {len(first)} stored steps")
+        else:
+            anchor = torch.multinomial(self.weights, batch_size, replacement=True, generator=self.generator)
         offsets = torch.arange(-(self.n_obs_steps - 1), self.horizon)
         index = anchor[:, None] + offsets[None]
         index = torch.maximum(torch.minimum(index, last[anchor, None]), first[anchor, None])
@@ -82,13 +89,22 @@ class SplitWindow(Transform):
         return out
 
 
+def balanced_weights(groups: torch.Tensor) -> torch.Tensor:
+    """Per-step weights [T] that give every group (e.g. a task) the same total mass."""
+    _, inverse, counts = torch.unique(groups, return_inverse=True, return_counts=True)
+    return 1.0 / counts[inverse].to(torch.float64)
+
+
 def make_replay_buffer(dataset: TensorDictBase, *, n_obs_steps: int, horizon: int, batch_size: int,
-                       scratch_dir: str | None = None, generator=None) -> TensorDictReplayBuffer:
-    """Memmap-backed buffer holding ``dataset`` (without its ``meta`` labels)."""
+                       scratch_dir: str | None = None, generator=None, balance_key=("meta", "task")) -> TensorDictReplayBuffer:
+    """Memmap-backed buffer holding ``dataset`` (without its ``meta`` labels). Where the dataset has
+    ``balance_key`` (multi-task demonstrations: each step's task), windows are drawn with every
+    task equally likely, whatever its number of steps."""
     data = dataset.exclude("meta")
+    weights = balanced_weights(dataset.get(balance_key)) if balance_key in dataset.keys(True) else None
     buffer = TensorDictReplayBuffer(
         storage=LazyMemmapStorage(len(data), scratch_dir=scratch_dir),
-        sampler=EpisodeWindowSampler(n_obs_steps, horizon, generator=generator),
+        sampler=EpisodeWindowSampler(n_obs_steps, horizon, generator=generator, weights=weights),
         transform=SplitWindow(n_obs_steps),
         batch_size=batch_size,
     )

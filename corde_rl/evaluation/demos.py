@@ -32,12 +32,12 @@ def replay_actions(task, dataset) -> tuple[np.ndarray, np.ndarray | None]:
     return success, modes
 
 
-def replay_demos(task, dataset) -> dict:
-    """Stats of a demo dataset, its episodes replayed in ``task``'s env (the replay is skipped when the
-    env draws random starts: a recorded episode cannot be replayed from another start)."""
+def replay_demos(task, dataset, replay: bool = True) -> dict:
+    """Stats of a demo dataset, its episodes replayed in ``task``'s env (the replay is skipped with
+    ``replay=False`` or when the env draws random starts: an episode cannot be replayed from another start)."""
     starts, ends = episode_bounds(dataset["episode"].numpy())
     lengths = ends - starts
-    if not task.demos_replayable:
+    if not (replay and task.demos_replayable):
         return {"n_demos": int(len(starts)), "n_steps": int(dataset.batch_size[0]), "demo_replayed": False,
                 "demo_length_min": int(lengths.min()), "demo_length_max": int(lengths.max()),
                 "demo_length_mean": float(lengths.mean())}

@@ -9,6 +9,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import torch
 from torchrl.collectors import Collector
 from torchrl.envs import TransformedEnv
 
@@ -26,12 +27,28 @@ class RolloutResult:
     modes: np.ndarray | None = None  # [E] int, -1 where undetermined (envs that write "mode")
     failures: dict = field(default_factory=dict)  # key -> [E] bool at the first episode's end
     clipped_actions: int = 0
+    groups: np.ndarray | None = None  # [E] int: each env's sub-task (envs that write the task's group key)
+
+    @classmethod
+    def concat(cls, results: list["RolloutResult"]) -> "RolloutResult":
+        """The episodes of several results (e.g. blocks of envs run one after another) as one."""
+        if len(results) == 1:
+            return results[0]
+        cat = lambda name: None if getattr(results[0], name) is None else np.concatenate(  # noqa: E731
+            [getattr(r, name) for r in results])
+        return cls(success=cat("success"), lengths=cat("lengths"), final_observations=cat("final_observations"),
+                   observations=[o for r in results for o in r.observations],
+                   replans=[p for r in results for p in r.replans], seconds=sum(r.seconds for r in results),
+                   modes=cat("modes"), groups=cat("groups"), clipped_actions=sum(r.clipped_actions for r in results),
+                   failures={k: np.concatenate([r.failures[k] for r in results]) for k in results[0].failures})
 
     def states(self, episode: int) -> np.ndarray:
         """[T_e + 1, O]: the latest observation at every step of ``episode``, then its final one."""
         return np.concatenate([self.observations[episode][:, -1], self.final_observations[episode][None]])
 
-    def metrics(self, n_modes: int | None = None) -> dict:
+    def metrics(self, n_modes: int | None = None, group_names: list[str] | None = None) -> dict:
+        """Success, lengths, failure rates, task entropy (with ``n_modes``); with ``group_names`` and
+        ``groups`` also ``success_rate_per_task`` and ``success_rate`` as their macro mean."""
         out = {"success_rate": float(self.success.mean()), "n_episodes": int(len(self.success)),
                "mean_episode_length": float(self.lengths.mean()), "clipped_actions": int(self.clipped_actions),
                "eval_seconds": self.seconds}
@@ -39,6 +56,10 @@ class RolloutResult:
         if n_modes is not None and self.modes is not None:
             ok = self.modes[self.success]
             out |= {"task_entropy": task_entropy(ok, n_modes), "mode_histogram": mode_histogram(ok, n_modes).tolist()}
+        if group_names is not None and self.groups is not None:
+            per = {name: float(self.success[self.groups == g].mean()) for g, name in enumerate(group_names)
+                   if (self.groups == g).any()}
+            out |= {"success_rate_per_task": per, "success_rate": float(np.mean(list(per.values())))}
         return out
 
 
@@ -58,8 +79,8 @@ def first_episode_end(batch) -> tuple[np.ndarray, np.ndarray]:
     return np.where(ended, done.argmax(1), done.shape[1] - 1), ended
 
 
-def score_first_episodes(batch, success_key="success", failure_keys=()) -> RolloutResult:
-    """Scores the first episode of each env in a [N, T] collector batch."""
+def score_first_episodes(batch, success_key="success", failure_keys=(), group_key=None) -> RolloutResult:
+    """Scores the first episode of each env in a [N, T] collector batch (``group_key``: each env's sub-task)."""
     if ("next", success_key) not in batch.keys(True):
         raise KeyError(f"the env writes no ('next', '{success_key}'): add it (e.g. a transform) or pass success_key=")
     last, ended = first_episode_end(batch)
@@ -78,17 +99,20 @@ def score_first_episodes(batch, success_key="success", failure_keys=()) -> Rollo
         clipped = int(sum(flags[i, : last[i] + 1].sum() for i in rows))
     return RolloutResult(success=success, lengths=last + 1, observations=[obs[i, : last[i] + 1] for i in rows],
                          final_observations=final, replans=[replan[i, : last[i] + 1] for i in rows], seconds=0.0,
-                         modes=modes, failures=failures, clipped_actions=clipped)
+                         modes=modes, failures=failures, clipped_actions=clipped,
+                         groups=batch.get(group_key)[:, 0].cpu().numpy() if group_key else None)
 
 
 def evaluate(actor, env, *, max_steps: int, seed: int | None = None, success_key="success", failure_keys=(),
-             device=None, on_start=None) -> RolloutResult:
+             group_key=None, device=None, on_start=None, steps_per_batch: int = 50) -> RolloutResult:
     """Runs one episode in every env of the batched ``env`` (batch_size [N]) with ``actor`` and scores it.
 
     ``env`` must carry an ``InitTracker`` and the observation history the policy reads
     (``corde_rl.envs.policy_env``); the actor's chunk primer is added when missing. ``seed`` seeds
     the env and the actor's samplers, so a rerun gives the same episodes. ``on_start()`` is called
     when the collector is built, just before the timed collection (``result.seconds``) begins.
+    The collector yields ``steps_per_batch`` steps of every env at a time and stops once every env's
+    first episode has ended (or at ``max_steps``); ``group_key``: an env output naming each row's sub-task.
     """
     if len(env.batch_size) != 1:
         raise ValueError(f"evaluate needs a batched env with batch_size [N], got {list(env.batch_size)}")
@@ -98,16 +122,22 @@ def evaluate(actor, env, *, max_steps: int, seed: int | None = None, success_key
     if seed is not None:
         env.set_seed(seed)
         actor.manual_seed(seed)
-    frames = env.batch_size[0] * max_steps
-    collector = Collector(env, actor, frames_per_batch=frames, total_frames=frames, device=device or env.device,
-                          trust_policy=True)
+    n, per = env.batch_size[0], max(1, min(int(steps_per_batch), max_steps))
+    collector = Collector(env, actor, frames_per_batch=n * per, total_frames=n * -(-max_steps // per) * per,
+                          device=device or env.device, trust_policy=True)
     if on_start is not None:
         on_start()
     start = time.perf_counter()
-    batch = next(iter(collector))
+    batches, ended = [], torch.zeros(n, dtype=torch.bool)
+    for batch in collector:
+        batches.append(batch)
+        ended |= batch.get(("next", "done")).reshape(n, -1).any(1).cpu()
+        if bool(ended.all()) or sum(b.shape[1] for b in batches) >= max_steps:
+            break
     seconds = time.perf_counter() - start
     collector.shutdown()
-    result = score_first_episodes(batch, success_key, failure_keys)
+    batch = torch.cat(batches, dim=1)[:, :max_steps]
+    result = score_first_episodes(batch, success_key, failure_keys, group_key)
     result.seconds = seconds
     return result
 

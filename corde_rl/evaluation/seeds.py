@@ -33,10 +33,24 @@ def actor_and_env(policy, task, *, n_episodes: int, seed: int, device="cpu", **s
     return actor, policy_env(task.make_env(n_episodes, device=device, seed=seed), policy.n_obs_steps)
 
 
+def block_seed(seed: int, block: int) -> int:
+    """The seed of the ``block``-th block of envs of an evaluation seeded ``seed`` (block 0: ``seed``)."""
+    return int(seed) if block == 0 else int(np.random.SeedSequence([int(seed), int(block)]).generate_state(1)[0])
+
+
 def evaluate_policy(policy, task, *, n_episodes: int, seed: int, device="cpu", **sampling) -> RolloutResult:
-    """``n_episodes`` batched episodes of ``policy`` on ``task``'s env (``sampling``: ``SAMPLING_KEYS``)."""
-    actor, env = actor_and_env(policy, task, n_episodes=n_episodes, seed=seed, device=device, **sampling)
-    return evaluate(actor, env, max_steps=task.max_steps, seed=seed, failure_keys=task.failure_keys)
+    """``n_episodes`` batched episodes of ``policy`` on ``task``'s env (``sampling``: ``SAMPLING_KEYS``),
+    in blocks of at most ``task.max_envs`` envs (one after another, each block seeded by ``block_seed``)."""
+    size = int(task.max_envs or n_episodes)
+    results = []
+    for block, start in enumerate(range(0, n_episodes, size)):
+        s = block_seed(seed, block)
+        actor, env = actor_and_env(policy, task, n_episodes=min(size, n_episodes - start), seed=s, device=device,
+                                   **sampling)
+        results.append(evaluate(actor, env, max_steps=task.max_steps, seed=s, failure_keys=task.failure_keys,
+                                group_key=task.group_key))
+        env.close()
+    return RolloutResult.concat(results)
 
 
 def summarise(per_seed: list[dict], keys=("success_rate", "task_entropy")) -> dict:
@@ -46,6 +60,14 @@ def summarise(per_seed: list[dict], keys=("success_rate", "task_entropy")) -> di
             values = np.array([m[key] for m in per_seed], dtype=float)
             out[key], out[f"{key}_std"] = float(values.mean()), float(values.std())
     return out
+
+
+def summarise_per_task(per_seed: list[dict], names: list[str]) -> dict:
+    """``success_rate_per_task`` {task: mean over seeds} and ``success_rate_per_task_std``."""
+    values = {n: [m["success_rate_per_task"][n] for m in per_seed if n in m.get("success_rate_per_task", {})]
+              for n in names}
+    return {"success_rate_per_task": {n: float(np.mean(v)) for n, v in values.items() if v},
+            "success_rate_per_task_std": {n: float(np.std(v)) for n, v in values.items() if v}}
 
 
 def evaluate_over_seeds(policy, task, *, seeds, n_episodes: int, device="cpu", progress: bool = True,
@@ -58,10 +80,12 @@ def evaluate_over_seeds(policy, task, *, seeds, n_episodes: int, device="cpu", p
     nfe = fresh_plan_nfe(policy, sampling.get("nfe"), sampling.get("fresh_start"), sampling.get("refine_start"))
     for seed in tqdm(seeds, desc=f"eval nfe={nfe}", mininterval=2.0, disable=not progress):
         res = evaluate_policy(policy, task, n_episodes=n_episodes, seed=seed, device=device, **sampling)
-        per_seed.append(res.metrics(task.n_modes) | {"seed": seed})
+        per_seed.append(res.metrics(task.n_modes, task.groups) | {"seed": seed})
         results.append(res)
     n_action_steps = int(sampling.get("n_action_steps") or policy.n_action_steps)
     summary = summarise(per_seed, ("success_rate", "task_entropy", "mean_episode_length") + tuple(f"{k}_rate" for k in task.failure_keys))
+    if task.groups is not None:
+        summary |= summarise_per_task(per_seed, task.groups)
     summary |= {"nfe": nfe, "sampler": sampling.get("sampler", "ancestral"), "warm_start": sampling.get("warm_start"),
                 "fresh_start": sampling.get("fresh_start"), "refine_start": sampling.get("refine_start"),
                 "noise_persistence": sampling.get("noise_persistence"), "n_action_steps": n_action_steps,

@@ -4,10 +4,10 @@
 defaults:
   - _self_
   - data: default
-  - task: avoiding
   - model: transformer
   - diffusion: ddpm
   - eval: default
+  - task: avoiding     # after the model/optim/eval groups: a task's yaml may set their values
   - logger: csv
   - budget: default
 

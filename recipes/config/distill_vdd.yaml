@@ -1,12 +1,12 @@
 # VDD baseline: demos -> teacher (cached by config, shared with CoRDE) -> VDD distillation -> evaluation.
 defaults:
   - data: default
-  - task: avoiding
   - model: transformer
   - diffusion: ddpm
   - optim: teacher
   - vdd: default
   - eval: default
+  - task: avoiding     # after the model/optim/eval groups: a task's yaml may set their values
   - logger: csv
   - budget: default
   - _self_

@@ -2,8 +2,8 @@
 defaults:
   - _self_
   - data: default
-  - task: avoiding
   - eval: default
+  - task: avoiding     # after the model/optim/eval groups: a task's yaml may set their values
   - logger: csv
   - budget: default
 

@@ -2,11 +2,11 @@
 defaults:
   - _self_
   - data: default
-  - task: avoiding
   - model: transformer
   - diffusion: ddpm
   - optim: teacher
   - eval: default
+  - task: avoiding     # after the model/optim/eval groups: a task's yaml may set their values
   - logger: csv
   - budget: default
 

@@ -41,3 +41,17 @@ def test_every_step_can_be_an_anchor():
     buffer = make_replay_buffer(toy_dataset(), n_obs_steps=2, horizon=4, batch_size=2000)
     batch = buffer.sample()
     assert len(set(zip(batch["episode"].tolist(), batch["step"].tolist()))) == sum(LENGTHS)
+
+
+def test_tasks_are_sampled_in_balance_whatever_their_sizes():
+    data = toy_dataset()
+    task = torch.tensor([0] * 5 + [1] * 1 + [0] * 9 + [1] * 3)  # task 0: 14 steps, task 1: 4 steps
+    data.set(("meta", "task"), task)
+    buffer = make_replay_buffer(data, n_obs_steps=1, horizon=1, batch_size=20000,
+                                generator=torch.Generator().manual_seed(0))
+    episode = buffer.sample()["episode"]
+    share_task1 = torch.isin(episode, torch.tensor([1, 3])).float().mean().item()
+    assert abs(share_task1 - 0.5) < 0.02  # uniform anchors would give 4 / 18 = 0.22
+    plain = make_replay_buffer(toy_dataset(), n_obs_steps=1, horizon=1, batch_size=20000)
+    share_plain = torch.isin(plain.sample()["episode"], torch.tensor([1, 3])).float().mean().item()
+    assert abs(share_plain - 4 / 18) < 0.02

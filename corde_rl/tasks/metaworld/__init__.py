@@ -18,6 +18,7 @@ class MetaWorldTask(Task):
 
     action_dim = MW_ACTION_DIM
     demo_defaults: ClassVar[dict] = DEMO_DEFAULTS
+    max_envs = 100  # each Sawyer env holds its own MuJoCo model (about 22 MB)
     group_key = "task_id"  # per-task results: the env's output that names each row's task
     progress_label = "step of the episode"
 
@@ -42,10 +43,12 @@ class MetaWorldTask(Task):
 
         cfg = self.check_demo_settings(demo_settings)
         n_tasks = len(self.groups)
-        if n_demos < n_tasks or n_demos % n_tasks:
-            raise ValueError(f"data.n_demos={n_demos} must be a positive multiple of the {n_tasks} tasks")
-        demos, self.last_demo_stats = demonstrations(self.groups, n_per_task=n_demos // n_tasks, seed=seed,
-                                                     max_steps=self.max_steps, cfg=cfg, progress=progress)
+        if n_demos < n_tasks:
+            raise ValueError(f"data.n_demos={n_demos} must be at least the number of tasks ({n_tasks})")
+        per_task = [n_demos // n_tasks + (t < n_demos % n_tasks) for t in range(n_tasks)]
+        demos, self.last_demo_stats = demonstrations(self.groups, per_task=per_task, seed=seed,
+                                                     max_steps=self.max_steps, cfg=cfg, progress=progress,
+                                                     max_envs=self.max_envs)
         return demos
 
     demos_replayable = False  # each episode had its own goal variation: not replayable in another env

@@ -69,12 +69,14 @@ def run_episodes(env: MetaWorldEnv, rng: np.random.Generator, cfg: dict) -> list
              "success": bool(success[i])} for i in range(n)]
 
 
-def demonstrations(env_names: list[str], *, n_per_task: int, seed: int, max_steps: int, cfg: dict,
-                   progress=None, max_rounds: int = 10) -> tuple[list[dict], dict]:
-    """``n_per_task`` successful episodes of every task: (demos, per-task success before filtering)."""
+def demonstrations(env_names: list[str], *, per_task: list[int], seed: int, max_steps: int, cfg: dict,
+                   progress=None, max_rounds: int = 100, max_envs: int = 100) -> tuple[list[dict], dict]:
+    """``per_task[t]`` successful episodes of task t: (demos, per-task success before filtering).
+    Rounds of one episode in each of (at most ``max_envs``) envs, the tasks in turn, until every
+    task has its share; the success rates count every episode tried."""
     rng = np.random.default_rng([seed, 7])
-    env = MetaWorldEnv(env_names=env_names, num_envs=len(env_names) * n_per_task, max_steps=max_steps,
-                       split="demos", seed=seed)
+    n_envs = len(env_names) * max(1, min(max(per_task), max_envs // len(env_names)))
+    env = MetaWorldEnv(env_names=env_names, num_envs=n_envs, max_steps=max_steps, split="demos", seed=seed)
     kept = {t: [] for t in range(len(env_names))}
     tried, won = np.zeros(len(env_names), int), np.zeros(len(env_names), int)
     for _ in range(max_rounds):
@@ -82,16 +84,15 @@ def demonstrations(env_names: list[str], *, n_per_task: int, seed: int, max_step
             t = ep["task"]
             tried[t] += 1
             won[t] += ep["success"]
-            if ep["success"] and len(kept[t]) < n_per_task:
+            if ep["success"] and len(kept[t]) < per_task[t]:
                 kept[t].append({"observation": ep["observation"], "action": ep["action"], "task": t})
                 if progress is not None:
                     progress.update(1)
-        if all(len(v) >= n_per_task for v in kept.values()):
+        if all(len(v) >= per_task[t] for t, v in kept.items()):
             break
-    short = [env_names[t] for t, v in kept.items() if len(v) < n_per_task]
+    short = [env_names[t] for t, v in kept.items() if len(v) < per_task[t]]
     if short:
-        raise RuntimeError(f"metaworld: fewer than {n_per_task} successful demonstrations of {short} "
-                           f"after {max_rounds} rounds")
+        raise RuntimeError(f"metaworld: too few successful demonstrations of {short} after {max_rounds} rounds")
     stats = {"demo_success_before_filter": {name: float(won[t] / tried[t]) for t, name in enumerate(env_names)},
              "demo_episodes_tried": {name: int(tried[t]) for t, name in enumerate(env_names)}}
     return [d for t in range(len(env_names)) for d in kept[t]], stats

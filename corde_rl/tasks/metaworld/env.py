@@ -1,9 +1,9 @@
 """Meta-World tasks as one natively batched TorchRL env: N Sawyer envs, each with its task.
 
 Row i runs task ``env_names[i % T]`` (balanced over the T tasks). Each reset draws the row's
-goal / object variation (Meta-World's ``rand_vec``) from the env's own generator over the task's
-own reset space; generators are seeded with (seed, split), so the demonstrations' split and the
-evaluation split never share a variation. Observation: Meta-World's 39 numbers, then the task's
+goal / object variation (Meta-World's ``rand_vec``, with the task's own rejection rules) from the
+row's generator, seeded with (seed, split, row), so the demonstrations' split and the evaluation
+split never share a variation. Observation: Meta-World's 39 numbers, then the task's
 one-hot (T numbers; none for one task). Success is Meta-World's ``info["success"]`` and ends the
 episode (``terminated``); ``max_steps`` (Meta-World's ``max_path_length``, 500) truncates.
 """
@@ -88,9 +88,6 @@ class MetaWorldEnv(EnvBase):
 
     def reset_row(self, i: int) -> np.ndarray:
         env = self.envs[i]
-        space = env._random_reset_space
-        env._last_rand_vec = self.rngs[self.task_id[i]].uniform(space.low, space.high, size=space.low.size)
-        env._freeze_rand_vec = True
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             obs, _ = env.reset()
@@ -127,4 +124,6 @@ class MetaWorldEnv(EnvBase):
 
     def _set_seed(self, seed: int | None) -> None:
         base = 0 if seed is None else int(seed)
-        self.rngs = [np.random.default_rng([base, SPLITS[self.split], t]) for t in range(self.n_tasks)]
+        for i, env in enumerate(self.envs):
+            env.seed(int(np.random.SeedSequence([base, SPLITS[self.split], i]).generate_state(1)[0]))
+            env._freeze_rand_vec, env.seeded_rand_vec = False, True  # variations from env.np_random

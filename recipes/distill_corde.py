@@ -13,7 +13,8 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from corde_rl.builders import Builder, distill_seed, start_run
-from corde_rl.metrics.expert_usage import plot_usage_along_progress, rollout_experts, stage_alignment
+from corde_rl.metrics.expert_usage import (plot_usage_along_progress, plot_usage_by_group, rollout_experts,
+                                           stage_alignment, usage_by_group)
 from corde_rl.metrics.plots import plot_labels_on_paths, plot_mapping
 from corde_rl.evaluation.pictures import rollout_paths, save_rollout_artefacts
 from corde_rl.metrics.routing import mapping_information, routing_diagnostics
@@ -44,6 +45,11 @@ def rollout_report(policy, task, result, run_dir: Path, device) -> dict:
               "ppl": float(np.exp(-(usage * np.log(np.maximum(usage, 1e-12))).sum()))}
     if task.phase(states[0]) is not None:
         report["stage_nmi"] = stage_alignment(experts, [task.phase(s) for s in states])
+    if task.groups is not None and result.groups is not None:  # multi-task: which experts serve which task
+        per = usage_by_group(experts, result.groups, n_groups=len(task.groups), n_experts=k)
+        plot_usage_by_group(per, task.groups, run_dir / "experts_by_task.png")
+        report["usage_per_task"] = {name: row.tolist() for name, row in zip(task.groups, per)}
+        report["task_nmi"] = stage_alignment(experts, [np.full(len(e), g) for e, g in zip(experts, result.groups)])
     return report
 
 
@@ -94,7 +100,13 @@ def main(cfg: DictConfig) -> dict:
     print(f"H_route {routing['h_route']:.3f}  H_post {routing['h_post']:.3f}  PPL {routing['ppl']:.2f}  "
           f"I(c;z)/H(c) of P_CE {routing['mapping_information']:.3f}  experts/trunk params {metrics['experts_over_trunk']:.3f}")
     print(f"rollouts (seed {per_seed[0]['seed']}): expert usage min {rollout['usage_min']:.3f}, "
-          f"PPL {rollout['ppl']:.2f}, NMI(active expert, phase) {rollout.get('stage_nmi', float('nan')):.3f}")
+          f"PPL {rollout['ppl']:.2f}, NMI(active expert, phase) {rollout.get('stage_nmi', float('nan')):.3f}"
+          + (f", NMI(active expert, task) {rollout['task_nmi']:.3f}" if "task_nmi" in rollout else ""))
+    if "success_rate_per_task" in summary:
+        print(f"{'per task':26s}{'teacher':>9s}{method:>9s}")
+        for name, value in summary["success_rate_per_task"].items():
+            print(f"{name:26s}{teacher_summary.get('success_rate_per_task', {}).get(name, float('nan')):>9.3f}"
+                  f"{value:>9.3f}")
     print(f"run directory: {run_dir}")
     return metrics
 

@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from omegaconf import OmegaConf
@@ -275,3 +276,20 @@ def test_hdf5_export_then_training_from_the_file(tmp_path):
     assert teacher["demo_n_steps"] == made["n_steps"] and teacher["demo_hdf5"] == str(file)
     demos = sorted((tmp_path / "cache" / "demos").iterdir())
     assert len([d for d in demos if d.is_dir()]) == 2  # the scripted set and the file's own
+
+
+def test_metaworld_mt10_through_the_recipes(tmp_path):
+    """task=mt10: per-task success for the teacher and CoRDE, and which experts serve which task."""
+    pytest.importorskip("metaworld")
+    common = ("task=mt10", "budget=smoke", "env.max_steps=300", "eval.n_episodes=20", f"cache_dir={tmp_path / 'cache'}",
+              "progress=false")
+    run_recipe("distill_corde", *common, f"hydra.run.dir={tmp_path / 'corde'}")
+    m = json.loads((tmp_path / "corde" / "metrics.json").read_text())
+    names = ["reach-v3", "push-v3", "pick-place-v3", "door-open-v3", "drawer-open-v3", "drawer-close-v3",
+             "button-press-topdown-v3", "peg-insert-side-v3", "window-open-v3", "window-close-v3"]
+    for prefix in ("", "teacher_"):
+        per = m[f"{prefix}success_rate_per_task"]
+        assert list(per) == names and m[f"{prefix}success_rate"] == pytest.approx(np.mean(list(per.values())))
+    usage = m["rollout_routing"]["usage_per_task"]
+    assert list(usage) == names and all(sum(row) == pytest.approx(1.0) for row in usage.values())
+    assert m["mean_episode_length"] <= 300 and (tmp_path / "corde" / "experts_by_task.png").exists()

@@ -57,3 +57,27 @@ def plot_usage_along_progress(experts: list[np.ndarray], progress: list[np.ndarr
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def usage_by_group(experts: list[np.ndarray], groups: np.ndarray, *, n_groups: int, n_experts: int) -> np.ndarray:
+    """[G, K]: per group (a sub-task), the share of its episodes' steps each expert drove."""
+    counts = np.zeros((n_groups, n_experts))
+    for e, g in zip(experts, groups):
+        np.add.at(counts[int(g)], e, 1)
+    return counts / np.maximum(counts.sum(1, keepdims=True), 1)
+
+
+def plot_usage_by_group(usage: np.ndarray, names: list[str], path: str | Path, title: str = "") -> Path:
+    """A tasks x experts heatmap of ``usage_by_group``."""
+    fig, ax = plt.subplots(figsize=(1.2 + 0.45 * usage.shape[1], 0.9 + 0.32 * len(names)))
+    image = ax.imshow(usage, cmap="viridis", vmin=0, vmax=1, aspect="auto")
+    ax.set_xticks(range(usage.shape[1]), [str(k) for k in range(usage.shape[1])])
+    ax.set_yticks(range(len(names)), names, fontsize=7)
+    ax.set_xlabel("expert")
+    ax.set_title(title or "share of each task's rollout steps per expert", fontsize=8)
+    fig.colorbar(image, ax=ax, fraction=0.04)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

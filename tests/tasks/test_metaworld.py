@@ -119,3 +119,8 @@ def test_the_task_id_reaches_a_trained_policy():
     plan = policy.sample_chunk(probe, nfe=8, sampler="ddim", generator=torch.Generator().manual_seed(0))
     first, second = plan[0::2, 0, 0], plan[1::2, 0, 0]
     assert (first > 0.4).all() and (second < -0.4).all()
+
+
+def test_a_horizon_too_short_for_the_scripted_policy_fails_clearly():
+    with pytest.raises(RuntimeError, match="never succeeded on \\['push-v3'\\].*env.max_steps=5"):
+        get_task("mt1", env_names=["push-v3"], max_steps=5).demonstrations(2, seed=0)

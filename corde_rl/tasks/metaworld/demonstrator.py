@@ -79,7 +79,7 @@ def demonstrations(env_names: list[str], *, per_task: list[int], seed: int, max_
     env = MetaWorldEnv(env_names=env_names, num_envs=n_envs, max_steps=max_steps, split="demos", seed=seed)
     kept = {t: [] for t in range(len(env_names))}
     tried, won = np.zeros(len(env_names), int), np.zeros(len(env_names), int)
-    for _ in range(max_rounds):
+    for round_ in range(max_rounds):
         for ep in run_episodes(env, rng, cfg):
             t = ep["task"]
             tried[t] += 1
@@ -90,6 +90,10 @@ def demonstrations(env_names: list[str], *, per_task: list[int], seed: int, max_
                     progress.update(1)
         if all(len(v) >= per_task[t] for t, v in kept.items()):
             break
+        hopeless = [env_names[t] for t in range(len(env_names)) if round_ >= 2 and won[t] == 0]
+        if hopeless:
+            raise RuntimeError(f"metaworld: the scripted policy never succeeded on {hopeless} in {int(tried.min())} "
+                               f"episodes of at most env.max_steps={max_steps} steps (too short?)")
     short = [env_names[t] for t, v in kept.items() if len(v) < per_task[t]]
     if short:
         raise RuntimeError(f"metaworld: too few successful demonstrations of {short} after {max_rounds} rounds")

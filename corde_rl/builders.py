@@ -42,6 +42,15 @@ def container(node) -> dict:
     return OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else dict(node)
 
 
+DEMO_SOURCE_KEYS = ("hdf5", "hdf5_obs_keys")  # where the demos come from: in the demos' own key only
+
+
+def data_key(cfg) -> dict:
+    """``cfg.data`` as artefacts downstream of the demos see it (the demos' source reaches them through
+    the demos' fingerprint)."""
+    return {k: v for k, v in container(cfg.data).items() if k not in DEMO_SOURCE_KEYS}
+
+
 def make_task(cfg):
     """The task named by ``cfg.task.name`` with every ``cfg.env.*`` setting."""
     return get_task(str(cfg.task.name), **container(cfg.get("env") or {}))
@@ -157,7 +166,8 @@ class Builder:
         from corde_rl.training.teacher import train_diffusion_policy
 
         cfg, dataset = self.cfg, self.demos()
-        key = {k: container(cfg[k]) for k in ("data", "model", "diffusion", "optim")} | {"seed": int(cfg.seed)}
+        key = {k: container(cfg[k]) for k in ("model", "diffusion", "optim")} | {"data": data_key(cfg),
+                                                                                "seed": int(cfg.seed)}
 
         def build(path: Path) -> None:
             seed_everything(int(cfg.seed))
@@ -194,7 +204,7 @@ class Builder:
             self.fingerprints["concepts"] = f"none-{int(c.n_concepts)}"
             return UniformConcepts(int(c.n_concepts)).to(self.device)
         dataset = self.demos()
-        key = {"data": container(cfg.data), "concepts": container(c), "seed": int(cfg.seed)}
+        key = {"data": data_key(cfg), "concepts": container(c), "seed": int(cfg.seed)}
 
         def build(path: Path) -> None:
             seed_everything(int(cfg.seed))

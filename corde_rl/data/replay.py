@@ -16,7 +16,7 @@ from torchrl.envs import Transform
 class EpisodeWindowSampler(Sampler):
     """Samples anchor steps (uniformly, or by per-step ``weights``) and returns [B, n_obs_steps + horizon - 1] indices."""
 
-    def __init__(self, n_obs_steps: int, horizon: int, episode_key: str = "episode", generator=None,
+    def __init__(self, n_obs_steps: int, horizon: int, *, episode_key: str = "episode", generator=None,
                  weights: torch.Tensor | None = None):
         super().__init__()
         if n_obs_steps < 1 or horizon < 1:

@@ -10,6 +10,7 @@ env:                  # every key reaches the env (MetaWorldTask.default_setting
 data:
   n_demos: 500        # 50 per task, the tasks in turn
 model:                # the task id enters as the observation's one-hot tail
+  kind: transformer   # (named, so that recipes without a model group validate it too)
   d_model: 128
   n_layers: 4
 optim:

@@ -1,5 +1,7 @@
 """Env transforms: observation history, normalisation from a fitted normaliser."""
-from torchrl.envs import CatFrames, Compose, InitTracker, ObservationNorm, TransformedEnv, UnsqueezeTransform
+import torch
+from torchrl.data import Unbounded
+from torchrl.envs import CatFrames, Compose, InitTracker, ObservationNorm, Transform, TransformedEnv, UnsqueezeTransform
 
 from corde_rl.data.normalizer import Normalizer
 
@@ -36,3 +38,37 @@ def policy_env(env, n_obs_steps: int, key: str = "observation") -> TransformedEn
     """Any env as corde_rl's policies see it: an ``is_init`` flag and the observation history
     [N, n_obs_steps, D] (append an actor's ``primer()`` too, or let ``evaluate`` do it)."""
     return TransformedEnv(env, Compose(InitTracker(), observation_history(n_obs_steps, key)))
+
+
+class FirstEpisodeDone(Transform):
+    """Writes ``first_episode_done`` [N, 1]: whether each env's first episode has ended (kept through
+    the collector's partial resets; a full reset clears it). An evaluation actor can skip those envs."""
+
+    KEY = "first_episode_done"
+
+    def __init__(self):
+        super().__init__(in_keys=[], out_keys=[self.KEY])
+        self._state = None
+
+    def _flag(self, like: torch.Tensor) -> torch.Tensor:
+        if self._state is None or self._state.shape != like.shape:
+            self._state = torch.zeros(like.shape, dtype=torch.bool, device=like.device)
+        return self._state
+
+    def _reset(self, tensordict, tensordict_reset):
+        done = tensordict_reset.get("done")
+        partial = tensordict is not None and "_reset" in tensordict.keys()
+        state = self._flag(done)
+        if not partial:
+            state.zero_()
+        return tensordict_reset.set(self.KEY, state.clone())
+
+    def _step(self, tensordict, next_tensordict):
+        state = self._flag(next_tensordict.get("done"))
+        state |= next_tensordict.get("done").to(torch.bool)
+        return next_tensordict.set(self.KEY, state.clone())
+
+    def transform_observation_spec(self, observation_spec):
+        shape = (*self.parent.batch_size, 1)
+        observation_spec[self.KEY] = Unbounded(shape, dtype=torch.bool, device=observation_spec.device)
+        return observation_spec

@@ -13,6 +13,7 @@ import torch
 from torchrl.collectors import Collector
 from torchrl.envs import TransformedEnv
 
+from corde_rl.envs.transforms import FirstEpisodeDone
 from corde_rl.metrics.entropy import mode_histogram, task_entropy
 
 
@@ -104,7 +105,8 @@ def score_first_episodes(batch, success_key="success", failure_keys=(), group_ke
 
 
 def evaluate(actor, env, *, max_steps: int, seed: int | None = None, success_key="success", failure_keys=(),
-             group_key=None, device=None, on_start=None, steps_per_batch: int = 50) -> RolloutResult:
+             group_key=None, device=None, on_start=None, steps_per_batch: int = 50,
+             skip_finished: bool = False) -> RolloutResult:
     """Runs one episode in every env of the batched ``env`` (batch_size [N]) with ``actor`` and scores it.
 
     ``env`` must carry an ``InitTracker`` and the observation history the policy reads
@@ -113,12 +115,16 @@ def evaluate(actor, env, *, max_steps: int, seed: int | None = None, success_key
     when the collector is built, just before the timed collection (``result.seconds``) begins.
     The collector yields ``steps_per_batch`` steps of every env at a time and stops once every env's
     first episode has ended (or at ``max_steps``); ``group_key``: an env output naming each row's sub-task.
+    ``skip_finished``: envs whose first episode has ended get no new plans (``FirstEpisodeDone``): the
+    same kind of episodes for less compute, but other random draws than without it.
     """
     if len(env.batch_size) != 1:
         raise ValueError(f"evaluate needs a batched env with batch_size [N], got {list(env.batch_size)}")
     if max_steps < 1:
         raise ValueError(f"max_steps must be >= 1, got {max_steps}")
     env = with_primer(env, actor)
+    if skip_finished:
+        env = TransformedEnv(env, FirstEpisodeDone(), auto_unwrap=False)
     if seed is not None:
         env.set_seed(seed)
         actor.manual_seed(seed)

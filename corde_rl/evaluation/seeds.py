@@ -1,4 +1,6 @@
 """A policy on a task: batched episodes per seed, mean ± std over seeds."""
+import gc
+
 import numpy as np
 from tqdm.auto import tqdm
 
@@ -48,8 +50,10 @@ def evaluate_policy(policy, task, *, n_episodes: int, seed: int, device="cpu", *
         actor, env = actor_and_env(policy, task, n_episodes=min(size, n_episodes - start), seed=s, device=device,
                                    **sampling)
         results.append(evaluate(actor, env, max_steps=task.max_steps, seed=s, failure_keys=task.failure_keys,
-                                group_key=task.group_key))
+                                group_key=task.group_key, skip_finished=task.eval_skip_finished))
         env.close()
+        del env, actor
+        gc.collect()  # a block's envs (MuJoCo models) go before the next block's are built
     return RolloutResult.concat(results)
 
 

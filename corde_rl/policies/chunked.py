@@ -109,6 +109,11 @@ class ChunkedActor(TensorDictModuleBase):
         obs = td.get(self.observation_key)
         fresh = td.get("is_init").reshape(step.shape)
         due = ~fresh & (step >= self.n_action_steps)
+        retired = td.get("first_episode_done", None)  # an evaluation's envs whose scored episode has ended
+        if retired is not None:  # they replay their last plan, unscored, and cost nothing
+            retired = retired.reshape(step.shape)
+            step[retired & (fresh | due)] = 0
+            fresh, due = fresh & ~retired, due & ~retired
         noise = self._plan_noise(td, fresh, due) if self.hold_noise else None
         self._replan(obs, chunk, fresh, warm=False, noise=noise)
         self._replan(obs, chunk, due, warm=self.warm_start is not None, noise=noise)

@@ -38,6 +38,7 @@ class Task(ABC):
     title: ClassVar[str] = ""  # the name in reports (default: ``name``)
     paper_figures: ClassVar[dict] = {}  # method -> (success, task entropy) as the CoRDE paper prints them
     max_envs: ClassVar[int | None] = None  # evaluation runs blocks of at most this many envs (memory); None: all at once
+    eval_skip_finished: ClassVar[bool] = False  # evaluation plans no more for envs whose scored episode ended
     group_key: ClassVar[str | None] = None  # an env output [N] (int64) naming each row's sub-task, if any
     last_demo_stats: dict = {}  # what ``demonstrations`` reports beside the episodes (e.g. success before filtering)
 

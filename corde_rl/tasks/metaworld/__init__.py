@@ -19,6 +19,7 @@ class MetaWorldTask(Task):
     action_dim = MW_ACTION_DIM
     demo_defaults: ClassVar[dict] = DEMO_DEFAULTS
     max_envs = 100  # each Sawyer env holds its own MuJoCo model (about 22 MB)
+    eval_skip_finished = True  # episodes end at very different steps (50 to 500): no compute for the ended
     group_key = "task_id"  # per-task results: the env's output that names each row's task
     progress_label = "step of the episode"
 

@@ -122,6 +122,12 @@ class MetaWorldEnv(EnvBase):
         self.steps += 1
         return self._output(reward, success, clipped, (self.steps >= self.max_steps) & ~success)
 
+    def close(self, *, raise_if_closed: bool = True) -> None:
+        for env in self.envs:
+            env.close()
+        self.envs = []  # the MuJoCo models go with them
+        super().close(raise_if_closed=raise_if_closed)
+
     def _set_seed(self, seed: int | None) -> None:
         base = 0 if seed is None else int(seed)
         for i, env in enumerate(self.envs):

@@ -57,7 +57,8 @@ class MetaWorldTask(Task):
     def fingerprint(self) -> str:
         import metaworld
 
-        return f"metaworld {getattr(metaworld, '__version__', '3.1.1')} {self.groups} obs={self.obs_dim}"
+        # "labels=task": the demos carry meta/task (balanced task sampling); earlier builds did not
+        return f"metaworld {getattr(metaworld, '__version__', '3.1.1')} {self.groups} obs={self.obs_dim} labels=task"
 
 
 @register_task

@@ -12,7 +12,7 @@ import warnings
 import numpy as np
 import torch
 
-from corde_rl.tasks.metaworld.env import MW_ACTION_DIM, MetaWorldEnv
+from corde_rl.tasks.metaworld.env import MetaWorldEnv
 
 NAME_FIXES = {"PegInsertSide": "PegInsertionSide"}  # env name -> policy class name, where they differ
 
@@ -102,4 +102,4 @@ def demonstrations(env_names: list[str], *, per_task: list[int], seed: int, max_
     return [d for t in range(len(env_names)) for d in kept[t]], stats
 
 
-__all__ = ["demonstrations", "scripted_policy", "perturb", "MW_ACTION_DIM"]
+__all__ = ["demonstrations", "scripted_policy", "perturb"]

@@ -25,6 +25,7 @@ from corde_rl.tasks import get_task
 from corde_rl.utils import seed_everything
 from corde_rl.utils.cache import cached
 from corde_rl.utils.checkpoint import load_checkpoint, save_checkpoint
+from corde_rl.utils.timing import timed_training
 
 __all__ = ["Builder", "resolve_device", "make_task", "start_run"]
 
@@ -76,6 +77,11 @@ def distill_seed(cfg, group: str = "distill") -> int:
     """``<group>.seed``, or the run's ``seed`` when null (teacher and encoder always use ``seed``)."""
     own = cfg[group].get("seed")
     return int(cfg.seed if own is None else own)
+
+
+def growth_steps(cfg) -> int:
+    """Incremental experts' training steps: ``incremental.step_fraction`` of ``distill.steps`` (at least 1)."""
+    return max(1, round(float(cfg.incremental.step_fraction) * int(cfg.distill.steps)))
 
 
 class Builder:
@@ -144,10 +150,23 @@ class Builder:
         self._dataset = load_dataset(art.path / "data", self.task.obs_dim, self.task.action_dim)
         return self._dataset
 
-    def replay_buffer(self, batch_size: int | None = None):
+    def replay_buffer(self, batch_size: int | None = None, task_weights: dict[str, float] | None = None):
+        """Windows of the demos; multi-task: every task equally likely, or by ``task_weights`` ({task name:
+        mass}; tasks left out are never drawn)."""
         data = self.cfg.data
         return make_replay_buffer(self.demos(), n_obs_steps=int(data.n_obs_steps), horizon=int(data.horizon),
-                                  batch_size=int(batch_size or data.batch_size))
+                                  batch_size=int(batch_size or data.batch_size),
+                                  group_weights=None if task_weights is None else self.task_indices(task_weights))
+
+    def task_indices(self, weights: dict[str, float]) -> dict[int, float]:
+        """{task name: w} -> {the task's index in the demos' labels: w}, with a clear error for unknown names."""
+        groups = self.task.groups
+        if groups is None:
+            raise ValueError(f"task '{self.task.name}' has no sub-tasks to choose from (got {sorted(weights)})")
+        unknown = sorted(set(weights) - set(groups))
+        if unknown:
+            raise ValueError(f"unknown task names {unknown}; task '{self.task.name}' has {list(groups)}")
+        return {groups.index(name): float(w) for name, w in weights.items()}
 
     # teacher
     def make_teacher(self):
@@ -226,14 +245,15 @@ class Builder:
         return load_checkpoint(art.path / "encoder.pt", map_location=self.device)[0].eval().requires_grad_(False)
 
     # CoRDE
-    def corde_policy(self, teacher, encoder):
-        """An undistilled CoRDE policy for ``cfg.distill`` on ``teacher``'s trunk (seeded by the distill seed)."""
+    def corde_policy(self, teacher, encoder, distill=None):
+        """An undistilled CoRDE policy for ``cfg.distill`` (or ``distill``) on ``teacher``'s trunk (seeded by the
+        distill seed)."""
         from corde_rl.modules.concept_prior import ConceptPriorNet
         from corde_rl.nets.lora_experts import LoRAExperts
         from corde_rl.nets.router import RouterNet
         from corde_rl.policies.corde import CoRDEPolicy
 
-        d = self.cfg.distill
+        d = self.cfg.distill if distill is None else distill
         seed = distill_seed(self.cfg)
         seed_everything(seed)  # LoRA A, the router and the batches: the distillation's own seed
         prior = ConceptPriorNet(encoder, n_concepts=int(self.cfg.concepts.n_concepts), n_experts=int(d.n_experts),
@@ -246,10 +266,10 @@ class Builder:
         return CoRDEPolicy(teacher=teacher, experts=experts, concept_prior=prior, router=router, beta=float(d.beta),
                            top_k=int(d.top_k), merged=int(d.top_k) == 1).to(self.device)
 
-    def corde_pipeline(self, policy):
+    def corde_pipeline(self, policy, distill=None):
         from corde_rl.modules.pipeline import make_corde_pipeline
 
-        d = self.cfg.distill
+        d = self.cfg.distill if distill is None else distill
         return make_corde_pipeline(policy, lambda_max=float(d.lambda_max), lambda_mode=str(d.lambda_mode),
                                    evidence_temperature=float(d.evidence_temperature),
                                    relative_evidence=bool(d.relative_evidence),
@@ -257,8 +277,9 @@ class Builder:
                                    fresh_start=float(d.fresh_start), fresh_fraction=float(d.fresh_fraction),
                                    fresh_target=str(d.fresh_target))
 
-    def corde(self, teacher=None, encoder=None, retrain: bool = False):
-        """CoRDE distilled with ``cfg.distill`` (inference-only settings excluded from its key)."""
+    def corde(self, teacher=None, encoder=None, retrain: bool = False, distill=None):
+        """CoRDE distilled with ``cfg.distill`` (or ``distill``; inference-only settings excluded from its key,
+        ``tasks`` when null)."""
         from corde_rl.modules.mapping_step import MappingUpdate
         from corde_rl.objectives.corde import CoRDELoss
         from corde_rl.policies.corde import CoRDEPolicy
@@ -266,29 +287,84 @@ class Builder:
 
         teacher = self.teacher() if teacher is None else self._own(teacher, "teacher")
         encoder = self.concept_encoder() if encoder is None else self._own(encoder, "concepts")
-        d = self.cfg.distill
-        key = {k: v for k, v in container(d).items() if k not in CORDE_INFERENCE_KEYS} | {
-            "seed": distill_seed(self.cfg), "n_concepts": int(self.cfg.concepts.n_concepts)}
+        d = self.cfg.distill if distill is None else distill
+        key = {k: v for k, v in container(d).items() if k not in CORDE_INFERENCE_KEYS
+               and not (k == "tasks" and v is None)} | {"seed": distill_seed(self.cfg), "n_concepts": int(self.cfg.concepts.n_concepts)}
+        tasks = d.get("tasks")
+        weights = None if tasks is None else {str(name): 1.0 for name in tasks}
 
         def build(path: Path) -> None:
-            policy = self.corde_policy(teacher, encoder)
+            policy = self.corde_policy(teacher, encoder, d)
             loss = CoRDELoss(float(d.data_weight), str(d.loss_weighting), teacher.schedule, str(d.router_target))
             hook = MappingUpdate(policy.prior, alpha=float(d.mapping_alpha), eta=float(d.mapping_eta),
                                  warmup=int(d.mapping_warmup))
-            train_corde(self.corde_pipeline(policy), loss, policy=policy, buffer=self.replay_buffer(int(d.batch_size)),
-                        steps=int(d.steps), lr_experts=float(d.lr_experts), lr_router=float(d.lr_router),
-                        cosine_lr=bool(d.cosine_lr), hooks=[hook], logger=self.logger, device=self.device,
-                        progress=self.progress)
+            with timed_training(path, steps=int(d.steps)):
+                train_corde(self.corde_pipeline(policy, d), loss, policy=policy,
+                            buffer=self.replay_buffer(int(d.batch_size), weights), steps=int(d.steps),
+                            lr_experts=float(d.lr_experts), lr_router=float(d.lr_router), cosine_lr=bool(d.cosine_lr),
+                            hooks=[hook], logger=self.logger, device=self.device, progress=self.progress)
             save_checkpoint(path / "corde.pt", policy, kind="corde", config=key, extra={"eval": self.corde_sampling()})
 
         upstream = {"teacher": self.fingerprints["teacher"], "concepts": self.fingerprints["concepts"]}
         art = self._record(cached(self.cache_dir, "corde", config=key, build=build, rebuild=retrain,
                                   upstream=upstream))
         self.corde_path = art.path / "corde.pt"
-        saved = load_checkpoint(self.corde_path, map_location=self.device)[0]
+        return self._load_corde(self.corde_path, d)
+
+    def _load_corde(self, path: Path, d):
+        from corde_rl.policies.corde import CoRDEPolicy
+
+        saved = load_checkpoint(path, map_location=self.device)[0]
         return CoRDEPolicy(teacher=saved.teacher, experts=saved.experts, concept_prior=saved.concept_prior,
                            router=saved.router, beta=float(d.beta), top_k=int(d.top_k),  # this run's, checked
                            merged=int(d.top_k) == 1).eval()
+
+    def grown_corde(self, base, *, base_fingerprint: str, teacher, encoder, old_tasks, retrain: bool = False):
+        """``cfg.incremental.new_experts`` experts grown on ``base`` (a CoRDE distilled on ``old_tasks``) for
+        ``cfg.incremental.new_tasks``, its experts frozen: the router, the new experts and P_CE learn from
+        batches with ``new_share`` new-task windows (the rest replays the old tasks' demos), the E-step
+        over all experts. Returns (artefact, policy)."""
+        from corde_rl.modules.mapping_step import MappingUpdate
+        from corde_rl.objectives.corde import CoRDELoss
+        from corde_rl.policies.expansion import add_experts
+        from corde_rl.training.corde import train_corde
+
+        d, inc = self.cfg.distill, self.cfg.incremental
+        new_tasks = [str(t) for t in inc.new_tasks]
+        share = float(inc.new_share)
+        weights = {t: share / len(new_tasks) for t in new_tasks} | (
+            {t: (1.0 - share) / len(old_tasks) for t in old_tasks} if share < 1.0 else {})
+        seed = distill_seed(self.cfg)
+        steps = growth_steps(self.cfg)
+        key = {"incremental": {k: v for k, v in container(inc).items() if k != "retrain_all" and v is not None},
+               "steps": steps,
+               "old_tasks": list(old_tasks), "seed": seed} | {
+            k: v for k, v in container(d).items() if k in ("lambda_max", "lambda_mode", "evidence_temperature",
+                                                           "relative_evidence", "score_evidence", "target_steps",
+                                                           "fresh_start", "fresh_fraction", "fresh_target",
+                                                           "batch_size", "lr_experts", "lr_router", "cosine_lr",
+                                                           "data_weight", "loss_weighting", "router_target",
+                                                           "mapping_alpha", "mapping_eta")}
+
+        def build(path: Path) -> None:
+            seed_everything(seed)
+            policy = add_experts(base, int(inc.new_experts), new_mass=inc.get("new_mass"), new_peak=float(inc.new_peak),
+                                 generator=torch.Generator().manual_seed(seed)).to(self.device).train()
+            loss = CoRDELoss(float(d.data_weight), str(d.loss_weighting), teacher.schedule, str(d.router_target))
+            hook = MappingUpdate(policy.prior, alpha=float(d.mapping_alpha), eta=float(d.mapping_eta),
+                                 warmup=int(inc.mapping_warmup))
+            with timed_training(path, steps=steps):
+                train_corde(self.corde_pipeline(policy), loss, policy=policy,
+                            buffer=self.replay_buffer(int(d.batch_size), weights), steps=steps,
+                            lr_experts=float(d.lr_experts), lr_router=float(d.lr_router), cosine_lr=bool(d.cosine_lr),
+                            hooks=[hook], logger=self.logger, device=self.device, progress=self.progress,
+                            frozen_experts=base.experts.n_experts)
+            save_checkpoint(path / "corde.pt", policy, kind="corde", config=key, extra={"eval": self.corde_sampling()})
+
+        upstream = {"teacher": self.fingerprints["teacher"], "concepts": self.fingerprints["concepts"],
+                    "base": base_fingerprint}
+        art = cached(self.cache_dir, "corde", config=key, build=build, rebuild=retrain, upstream=upstream)
+        return art, self._load_corde(art.path / "corde.pt", d)
 
     def corde_sampling(self) -> dict:
         """CoRDE's own inference settings from ``cfg.distill`` (what a corde.pt carries in ``extra.eval``)."""

@@ -11,6 +11,7 @@ import torch
 from omegaconf import OmegaConf
 
 from corde_rl.benchmark.report import latency_section
+from corde_rl.utils.checkpoint import load_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -293,3 +294,17 @@ def test_metaworld_mt10_through_the_recipes(tmp_path):
     usage = m["rollout_routing"]["usage_per_task"]
     assert list(usage) == names and all(sum(row) == pytest.approx(1.0) for row in usage.values())
     assert m["mean_episode_length"] <= 300 and (tmp_path / "corde" / "experts_by_task.png").exists()
+
+    # incremental experts on the same cache: its retrain-all route is the model distill_corde just made
+    run_recipe("distill_incremental", *common, f"hydra.run.dir={tmp_path / 'inc'}")
+    inc = json.loads((tmp_path / "inc" / "metrics.json").read_text())
+    assert inc["fingerprints"]["corde_retrain_all"] == m["fingerprints"]["corde"]
+    assert inc["new_tasks"] == names[-3:] and inc["old_tasks"] == names[:-3]
+    assert inc["forgetting"] == pytest.approx(inc["base"]["old_tasks_success"] - inc["incremental"]["old_tasks_success"])
+    assert (inc["base"]["n_experts"], inc["incremental"]["n_experts"]) == (6, 8)
+    base, _ = load_checkpoint(tmp_path / "inc" / "corde_base.pt")
+    grown, _ = load_checkpoint(tmp_path / "inc" / "corde_incremental.pt")
+    for old_layer, new_layer in zip(base.experts.lora_layers, grown.experts.lora_layers, strict=True):
+        assert torch.equal(old_layer.lora_b, new_layer.lora_b[:6])  # the old experts, frozen
+    assert inc["params_added"] == sum(p[6:].numel() for p in grown.experts.lora_parameters()) + 2 * 129
+    assert inc["steps_over_retrain_all"] == pytest.approx(0.3)

@@ -295,10 +295,13 @@ class DistillConfig(Config):
     mapping_eta: float = 0.05
     beta: float = 1.0
     top_k: int = 1
+    tasks: tuple[str, ...] | None = None  # multi-task: distil on these tasks' demos only (null: all)
     eval: DistillEvalConfig = field(default_factory=DistillEvalConfig)
 
     def check(self) -> None:
         at_least(self, "seed", low=0, null="the run's seed")
+        need(self, "tasks", self.tasks is None or (len(self.tasks) > 0 and len(set(self.tasks)) == len(self.tasks)),
+             "must be null or a non-empty list of distinct task names")
         positive(self, "n_experts", "rank", "router_hidden", "steps", "batch_size", "target_steps")
         for name in ("alpha", "evidence_temperature", "lr_experts", "lr_router"):
             at_least(self, name, low=0, strict=True)
@@ -324,6 +327,35 @@ class DistillConfig(Config):
         else:
             fraction(self, "mapping_init_peak")
         need(self, "top_k", 1 <= self.top_k <= k, f"must be an integer in [1, distill.n_experts={k}]")
+
+
+@dataclass(frozen=True, kw_only=True)
+class IncrementalConfig(Config):
+    """Incremental experts: a base CoRDE on the old tasks, then K' experts grown for ``new_tasks``."""
+
+    GROUP: ClassVar[str] = "incremental"
+
+    new_tasks: tuple[str, ...] = ()
+    base_experts: int = 6
+    new_experts: int = 2
+    step_fraction: float = 0.3
+    new_share: float = 0.5
+    new_mass: float | None = None
+    new_peak: float = 0.8
+    mapping_warmup: int = 150
+    retrain_all: bool = True
+
+    def check(self) -> None:
+        need(self, "new_tasks", len(self.new_tasks) > 0 and len(set(self.new_tasks)) == len(self.new_tasks),
+             "must be a non-empty list of distinct task names (the tasks the new experts are for)")
+        positive(self, "base_experts", "new_experts")
+        need(self, "step_fraction", 0.0 < self.step_fraction <= 1.0, "must be a number in (0, 1] (of distill.steps)")
+        need(self, "new_share", 0.0 < self.new_share <= 1.0, "must be a number in (0, 1] (1: no replay of old tasks)")
+        need(self, "new_mass", self.new_mass is None or 0.0 < self.new_mass < 1.0,
+             "must be null (K' / (K + K')) or a number in (0, 1)")
+        need(self, "new_peak", self.new_experts == 1 or 1.0 / self.new_experts < self.new_peak <= 1.0,
+             f"must be a number in (1/K', 1] (K' = incremental.new_experts={self.new_experts})")
+        at_least(self, "mapping_warmup", low=0)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -10,12 +10,12 @@ from omegaconf import DictConfig
 
 from corde_rl.config.base import Config, ConfigError, join, plain, resolved
 from corde_rl.config.schema import (ConceptsConfig, DataConfig, DiffusionConfig, DistillConfig, EvalConfig,
-                                    LoggerConfig, ModelConfig, OptimConfig, RunConfig, VDDConfig)
+                                    IncrementalConfig, LoggerConfig, ModelConfig, OptimConfig, RunConfig, VDDConfig)
 
 GROUPS: dict[str, type[Config]] = {
     "data": DataConfig, "model": ModelConfig, "diffusion": DiffusionConfig, "optim": OptimConfig,
     "concepts": ConceptsConfig, "distill": DistillConfig, "eval": EvalConfig, "logger": LoggerConfig,
-    "vdd": VDDConfig,
+    "vdd": VDDConfig, "incremental": IncrementalConfig,
 }
 FREE_GROUPS = ("task", "env")  # the task layer checks these; here only their shape and task.name
 

@@ -89,19 +89,34 @@ class SplitWindow(Transform):
         return out
 
 
-def balanced_weights(groups: torch.Tensor) -> torch.Tensor:
-    """Per-step weights [T] that give every group (e.g. a task) the same total mass."""
-    _, inverse, counts = torch.unique(groups, return_inverse=True, return_counts=True)
-    return 1.0 / counts[inverse].to(torch.float64)
+def balanced_weights(groups: torch.Tensor, group_weights: dict[int, float] | None = None) -> torch.Tensor:
+    """Per-step weights [T] that give every group (e.g. a task) the same total mass, or the mass
+    ``group_weights[g]`` (groups left out of it get none: e.g. distillation on a subset of tasks)."""
+    values, inverse, counts = torch.unique(groups, return_inverse=True, return_counts=True)
+    weights = 1.0 / counts[inverse].to(torch.float64)
+    if group_weights is None:
+        return weights
+    unknown = set(group_weights) - set(values.tolist())
+    if unknown:
+        raise ValueError(f"group_weights names groups {sorted(unknown)} that the data lacks (it has {values.tolist()})")
+    if any(w < 0 for w in group_weights.values()) or not sum(group_weights.values()) > 0:
+        raise ValueError(f"group_weights must be >= 0 with a positive sum, got {group_weights}")
+    mass = torch.tensor([float(group_weights.get(int(v), 0.0)) for v in values], dtype=torch.float64)
+    return weights * mass[inverse]
 
 
 def make_replay_buffer(dataset: TensorDictBase, *, n_obs_steps: int, horizon: int, batch_size: int,
-                       scratch_dir: str | None = None, generator=None, balance_key=("meta", "task")) -> TensorDictReplayBuffer:
+                       scratch_dir: str | None = None, generator=None, balance_key=("meta", "task"),
+                       group_weights: dict[int, float] | None = None) -> TensorDictReplayBuffer:
     """Memmap-backed buffer holding ``dataset`` (without its ``meta`` labels). Where the dataset has
     ``balance_key`` (multi-task demonstrations: each step's task), windows are drawn with every
-    task equally likely, whatever its number of steps."""
+    task equally likely, whatever its number of steps, or with the tasks' ``group_weights``
+    ({task index: mass}; tasks left out are never drawn)."""
     data = dataset.exclude("meta")
-    weights = balanced_weights(dataset.get(balance_key)) if balance_key in dataset.keys(True) else None
+    has_groups = balance_key in dataset.keys(True)
+    if group_weights is not None and not has_groups:
+        raise ValueError(f"group_weights given, but the dataset has no {balance_key} labels to weight by")
+    weights = balanced_weights(dataset.get(balance_key), group_weights) if has_groups else None
     buffer = TensorDictReplayBuffer(
         storage=LazyMemmapStorage(len(data), scratch_dir=scratch_dir),
         sampler=EpisodeWindowSampler(n_obs_steps, horizon, generator=generator, weights=weights),

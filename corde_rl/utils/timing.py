@@ -1,5 +1,8 @@
+import contextlib
+import json
 import statistics
 import time
+from pathlib import Path
 
 import torch
 
@@ -18,3 +21,21 @@ def median_ms(fn, repeats: int = 20, warmup: int = 3, device=None) -> float:
             sync()
             times.append((time.perf_counter() - start) * 1000)
     return statistics.median(times)
+
+
+TRAINING_RECORD = "training.json"  # in an artefact's directory: how long its training took
+
+
+@contextlib.contextmanager
+def timed_training(directory, **facts):
+    """Writes ``directory/training.json`` {"seconds": wall time of the block, "threads", **facts} when the
+    block finishes (an artefact built before this record existed has none: ``training_seconds`` -> None)."""
+    start = time.perf_counter()
+    yield
+    record = {"seconds": time.perf_counter() - start, "threads": torch.get_num_threads()} | facts
+    (Path(directory) / TRAINING_RECORD).write_text(json.dumps(record, indent=2))
+
+
+def training_record(directory) -> dict | None:
+    path = Path(directory) / TRAINING_RECORD
+    return json.loads(path.read_text()) if path.exists() else None

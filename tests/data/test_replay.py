@@ -55,3 +55,17 @@ def test_tasks_are_sampled_in_balance_whatever_their_sizes():
     plain = make_replay_buffer(toy_dataset(), n_obs_steps=1, horizon=1, batch_size=20000)
     share_plain = torch.isin(plain.sample()["episode"], torch.tensor([1, 3])).float().mean().item()
     assert abs(share_plain - 4 / 18) < 0.02
+
+
+def test_task_weights_set_each_tasks_share_and_leave_others_out():
+    data = toy_dataset()
+    data.set(("meta", "task"), torch.tensor([0] * 5 + [1] * 1 + [0] * 9 + [2] * 3))  # episode 3 is task 2
+    buffer = make_replay_buffer(data, n_obs_steps=1, horizon=1, batch_size=20000, group_weights={0: 0.25, 2: 0.75},
+                                generator=torch.Generator().manual_seed(0))
+    episode = buffer.sample()["episode"]
+    assert not torch.isin(episode, torch.tensor([1])).any()  # task 1 has no weight: never drawn
+    assert abs((episode == 3).float().mean().item() - 0.75) < 0.02
+    with pytest.raises(ValueError, match="lacks"):
+        make_replay_buffer(data, n_obs_steps=1, horizon=1, batch_size=8, group_weights={5: 1.0})
+    with pytest.raises(ValueError, match="no .*labels"):
+        make_replay_buffer(toy_dataset(), n_obs_steps=1, horizon=1, batch_size=8, group_weights={0: 1.0})

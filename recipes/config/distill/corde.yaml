@@ -33,6 +33,7 @@ mapping_alpha: 0.1    # Dirichlet smoothing of the P_CE counts
 mapping_eta: 0.05     # EMA rate of P_CE
 beta: 1.0             # inference: logits + beta * log p_struct
 top_k: 1
+tasks: null          # multi-task: distil on these tasks' demos only, e.g. [reach-v3, push-v3] (null: all)
 eval:                 # CoRDE's own sampling; a null key takes eval/*'s value (the teacher keeps eval/*)
   nfe: 1
   sampler: ddim

@@ -18,7 +18,8 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from corde_rl.benchmark.cells import make_cells, read_cell, run_missing, without_nulls
-from corde_rl.benchmark.report import step_cost_names, write_report
+from corde_rl.benchmark.multitask_report import multitask_section
+from corde_rl.benchmark.report import step_cost_names, write_report, write_section
 from corde_rl.builders import Builder, make_task, start_run
 from corde_rl.evaluation.seeds import SAMPLING_KEYS, actor_and_env, evaluate_over_seeds, fresh_plan_nfe
 from corde_rl.evaluation.timing import timed_evaluate
@@ -74,11 +75,19 @@ def table_part(cfg: DictConfig, device) -> dict:
     record = Path(cfg.cache_dir) / LATENCY_RECORD
     latency = json.loads(record.read_text()) if record.exists() else None
     first = {c.method: c.directory(cells_dir(cfg)) for c in cells if c.seed == t.seeds[0] and c in results}
-    report = write_report(make_task(cfg), results, seeds=list(t.seeds), latency=latency, report=Path(t.report),
-                          figures=Path(t.figures), command="python recipes/benchmark.py", cell_dirs=first,
-                          analysis=Path(t.analysis) if t.get("analysis") else None)
+    task, analysis = make_task(cfg), Path(t.analysis) if t.get("analysis") else None
+    if task.groups is None:
+        report = write_report(task, results, seeds=list(t.seeds), latency=latency, report=Path(t.report),
+                              figures=Path(t.figures), command="python recipes/benchmark.py", cell_dirs=first,
+                              analysis=analysis)
+        print(report.read_text().split("## Inference latency")[0])
+    else:  # a multi-task suite: its own section of the report, per task
+        text = multitask_section(task, results, seeds=list(t.seeds), figures=Path(t.figures),
+                                 command=f"python recipes/benchmark.py task={task.name}", cell_dirs=first,
+                                 analysis=analysis)
+        report = write_section(Path(t.report), task.name, text)
+        print(text.split("## Analysis")[0])
     print(f"{len(results)}/{len(cells)} cells finished; report: {report}")
-    print(report.read_text().split("## Inference latency")[0])
     return {"part": "table", "finished": len(results), "cells": len(cells), "report": str(report)}
 
 

@@ -199,7 +199,7 @@ def test_benchmark_table_runs_missing_cells_once_and_writes_the_report(teacher_r
     args = ["part=table", "table.common=['budget=smoke']", "table.seeds=[0]", "table.jobs=1",
             "table.only=[diffusion_policy,beta0]", f"table.report={report}", f"table.figures={base / 'bench'}"]
     metrics, _ = run_cached("benchmark", base, "bench_run", *args)
-    methods = OmegaConf.load(ROOT / "recipes" / "config" / "benchmark.yaml").table.methods
+    methods = OmegaConf.load(ROOT / "recipes" / "config" / "table" / "avoiding.yaml").methods
     assert metrics["finished"] == 2 and metrics["cells"] == len(methods) >= 16  # every method at seed 0
     text = report.read_text()
     assert "| Diffusion Policy (teacher) |" in text and "1/1" in text and "0/1" in text

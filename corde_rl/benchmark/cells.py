@@ -22,6 +22,7 @@ SEED_OVERRIDES = {
     "train_teacher": lambda s: [f"eval.seeds=[{s}]"],
     "distill_corde": lambda s: [f"distill.seed={s}", f"eval.seeds=[{s}]", "eval_teacher=false"],
     "distill_vdd": lambda s: [f"vdd.seed={s}", f"eval.seeds=[{s}]"],
+    "distill_incremental": lambda s: [f"distill.seed={s}", f"eval.seeds=[{s}]"],
 }
 
 

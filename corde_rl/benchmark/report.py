@@ -251,6 +251,22 @@ def write_report(task, results: dict, *, seeds, latency: dict | None, report: Pa
     missing = [f"{m} seed {s}" for m in sorted(set(LABELS) | set(grouped)) for s in seeds
                if s not in [r["_cell_seed"] for r in grouped.get(m, [])]]
     lines += ["", "## Cells not run yet", "", ", ".join(missing) if missing else "none", ""]
+    return write_section(report, task.name, "\n".join(lines))
+
+
+def write_section(report: Path, name: str, text: str) -> Path:
+    """Puts ``text`` into ``report`` between this name's markers, keeping every other section; a
+    report without any markers (written before sections existed) is replaced whole."""
+    begin, end = f"<!-- section: {name} -->", f"<!-- end of section: {name} -->"
+    block = f"{begin}\n{text.rstrip()}\n{end}\n"
+    old = report.read_text() if report.exists() else ""
+    if begin in old and end in old:
+        rest = old[old.index(end) + len(end):].lstrip("\n")
+        new = old[: old.index(begin)] + block + ("\n" + rest if rest else "")
+    elif "<!-- section: " in old:
+        new = old.rstrip("\n") + "\n\n" + block
+    else:
+        new = block
     report.parent.mkdir(parents=True, exist_ok=True)
-    report.write_text("\n".join(lines))
+    report.write_text(new)
     return report

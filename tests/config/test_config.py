@@ -38,7 +38,9 @@ def variants(cfg) -> list[list[str]]:
     out = [[]]
     for group in ("task", "model", "logger"):
         if group in cfg:
-            out += [[f"{group}={c}"] for c in choices(group)]
+            # a recipe on MT10 by default: its task yaml pins the transformer, so other models go with Avoiding
+            pinned = group == "model" and cfg.get("task", {}).get("name") in ("mt10", "mt1")
+            out += [[f"{group}={c}"] + (["task=avoiding"] if pinned else []) for c in choices(group)]
     if "distill" in cfg and "concepts" in cfg:
         out += [[f"distill={d}", f"concepts={c}"] for d in choices("distill") for c in choices("concepts")]
     elif "concepts" in cfg:

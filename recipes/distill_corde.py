@@ -11,10 +11,11 @@ import numpy as np
 import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
+from tensordict import TensorDict
 
 from corde_rl.builders import Builder, distill_seed, start_run
-from corde_rl.metrics.expert_usage import (plot_usage_along_progress, plot_usage_by_group, rollout_experts,
-                                           stage_alignment, usage_by_group)
+from corde_rl.metrics.expert_usage import (plot_concepts_experts_tasks, plot_usage_along_progress,
+                                           plot_usage_by_group, rollout_experts, stage_alignment, usage_by_group)
 from corde_rl.metrics.plots import plot_labels_on_paths, plot_mapping
 from corde_rl.evaluation.pictures import rollout_paths, save_rollout_artefacts
 from corde_rl.metrics.routing import mapping_information, routing_diagnostics
@@ -25,6 +26,17 @@ from corde_rl.utils.timing import median_ms
 
 def count(params) -> int:
     return sum(p.numel() for p in params)
+
+
+def concepts_by_task(b, policy, device, windows: int = 512) -> np.ndarray:
+    """[T, C]: mean p(c|o) over ``windows`` demonstration windows of each task (multi-task suites)."""
+    rows = []
+    with torch.no_grad():
+        for name in b.task.groups:
+            obs = b.replay_buffer(windows, task_weights={name: 1.0}).sample()["observation"].to(device)
+            rows.append(policy.concept_prior(policy.inputs(TensorDict({"observation": obs}, [len(obs)])))
+                        ["concept_probs"].mean(0).cpu().numpy())
+    return np.stack(rows)
 
 
 def rollout_report(policy, task, result, run_dir: Path, device) -> dict:
@@ -75,6 +87,11 @@ def main(cfg: DictConfig) -> dict:
     save_rollout_artefacts(b.task, results[0], run_dir=run_dir,
                            title=f"CoRDE: success {per_seed[0]['success_rate']:.2f}", plot=False)
     rollout = rollout_report(policy, b.task, results[0], run_dir, device)
+    if "usage_per_task" in rollout:  # concepts x experts x tasks in one picture
+        per_task = concepts_by_task(b, policy, device)
+        rollout["concepts_per_task"] = {name: row.tolist() for name, row in zip(b.task.groups, per_task)}
+        plot_concepts_experts_tasks(per_task, mapping.numpy(), np.array(list(rollout["usage_per_task"].values())),
+                                    list(b.task.groups), run_dir / "concepts_experts_tasks.png")
     sweep = {int(n): b.evaluate(policy, corde_sampling | {"nfe": int(n)})[0] for n in cfg.distill.eval.nfe_sweep}
     teacher_summary = b.evaluate(teacher)[0] if cfg.eval_teacher else {}
     obs = dataset["observation"][: teacher.n_obs_steps].unsqueeze(0).to(device)

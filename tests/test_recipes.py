@@ -294,6 +294,9 @@ def test_metaworld_mt10_through_the_recipes(tmp_path):
     usage = m["rollout_routing"]["usage_per_task"]
     assert list(usage) == names and all(sum(row) == pytest.approx(1.0) for row in usage.values())
     assert m["mean_episode_length"] <= 300 and (tmp_path / "corde" / "experts_by_task.png").exists()
+    concepts = m["rollout_routing"]["concepts_per_task"]  # mean p(c|o) over each task's demo windows
+    assert list(concepts) == names and all(sum(row) == pytest.approx(1.0, abs=1e-4) for row in concepts.values())
+    assert (tmp_path / "corde" / "concepts_experts_tasks.png").stat().st_size > 1000
 
     # incremental experts on the same cache: its retrain-all route is the model distill_corde just made
     run_recipe("distill_incremental", *common, f"hydra.run.dir={tmp_path / 'inc'}")

@@ -81,3 +81,24 @@ def plot_usage_by_group(usage: np.ndarray, names: list[str], path: str | Path, t
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def plot_concepts_experts_tasks(concepts_by_task: np.ndarray, mapping: np.ndarray, experts_by_task: np.ndarray,
+                                names: list[str], path: str | Path) -> Path:
+    """Three heatmaps side by side: tasks x concepts (mean p(c|o) on each task's demonstration windows),
+    concepts x experts (P_CE) and tasks x experts (share of each task's rollout steps)."""
+    panels = ((concepts_by_task, "concept", names, "tasks x concepts: mean p(c|o), demos"),
+              (mapping, "expert", [str(c) for c in range(mapping.shape[0])], "concepts x experts: P_CE(z|c)"),
+              (experts_by_task, "expert", names, "tasks x experts: rollout steps"))
+    fig, axes = plt.subplots(1, 3, figsize=(14, 0.9 + 0.32 * len(names)))
+    for ax, (values, xlabel, rows, title) in zip(axes, panels):
+        image = ax.imshow(values, cmap="viridis", vmin=0, vmax=1, aspect="auto")
+        ax.set_xticks(range(values.shape[1]), [str(k) for k in range(values.shape[1])], fontsize=7)
+        ax.set_yticks(range(len(rows)), rows, fontsize=7)
+        ax.set_xlabel(xlabel)
+        ax.set_title(title, fontsize=8)
+    fig.colorbar(image, ax=axes, fraction=0.02)
+    path = Path(path)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path

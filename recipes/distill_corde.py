@@ -90,8 +90,9 @@ def main(cfg: DictConfig) -> dict:
     if "usage_per_task" in rollout:  # concepts x experts x tasks in one picture
         per_task = concepts_by_task(b, policy, device)
         rollout["concepts_per_task"] = {name: row.tolist() for name, row in zip(b.task.groups, per_task)}
-        plot_concepts_experts_tasks(per_task, mapping.numpy(), np.array(list(rollout["usage_per_task"].values())),
-                                    list(b.task.groups), run_dir / "concepts_experts_tasks.png")
+        plot_concepts_experts_tasks(per_task, mapping.numpy(),
+                                    experts_by_task=np.array(list(rollout["usage_per_task"].values())),
+                                    names=list(b.task.groups), path=run_dir / "concepts_experts_tasks.png")
     sweep = {int(n): b.evaluate(policy, corde_sampling | {"nfe": int(n)})[0] for n in cfg.distill.eval.nfe_sweep}
     teacher_summary = b.evaluate(teacher)[0] if cfg.eval_teacher else {}
     obs = dataset["observation"][: teacher.n_obs_steps].unsqueeze(0).to(device)

@@ -83,7 +83,7 @@ def plot_usage_by_group(usage: np.ndarray, names: list[str], path: str | Path, t
     return path
 
 
-def plot_concepts_experts_tasks(concepts_by_task: np.ndarray, mapping: np.ndarray, experts_by_task: np.ndarray,
+def plot_concepts_experts_tasks(concepts_by_task: np.ndarray, mapping: np.ndarray, *, experts_by_task: np.ndarray,
                                 names: list[str], path: str | Path) -> Path:
     """Three heatmaps side by side: tasks x concepts (mean p(c|o) on each task's demonstration windows),
     concepts x experts (P_CE) and tasks x experts (share of each task's rollout steps)."""

@@ -90,7 +90,7 @@ def plot_concepts_experts_tasks(concepts_by_task: np.ndarray, mapping: np.ndarra
     panels = ((concepts_by_task, "concept", names, "tasks x concepts: mean p(c|o), demos"),
               (mapping, "expert", [str(c) for c in range(mapping.shape[0])], "concepts x experts: P_CE(z|c)"),
               (experts_by_task, "expert", names, "tasks x experts: rollout steps"))
-    fig, axes = plt.subplots(1, 3, figsize=(14, 0.9 + 0.32 * len(names)))
+    fig, axes = plt.subplots(1, 3, figsize=(15, 0.9 + 0.32 * len(names)), gridspec_kw={"wspace": 0.8})
     for ax, (values, xlabel, rows, title) in zip(axes, panels):
         image = ax.imshow(values, cmap="viridis", vmin=0, vmax=1, aspect="auto")
         ax.set_xticks(range(values.shape[1]), [str(k) for k in range(values.shape[1])], fontsize=7)

@@ -121,10 +121,11 @@ def main(cfg: DictConfig) -> dict:
           f"PPL {rollout['ppl']:.2f}, NMI(active expert, phase) {rollout.get('stage_nmi', float('nan')):.3f}"
           + (f", NMI(active expert, task) {rollout['task_nmi']:.3f}" if "task_nmi" in rollout else ""))
     if "success_rate_per_task" in summary:
-        print(f"{'per task':26s}{'teacher':>9s}{method:>9s}")
+        width = max(9, len(method) + 2)
+        print(f"{'per task':26s}{'teacher':>9s}{method:>{width}s}")
         for name, value in summary["success_rate_per_task"].items():
             print(f"{name:26s}{teacher_summary.get('success_rate_per_task', {}).get(name, float('nan')):>9.3f}"
-                  f"{value:>9.3f}")
+                  f"{value:>{width}.3f}")
     print(f"run directory: {run_dir}")
     return metrics
 

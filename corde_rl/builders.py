@@ -280,36 +280,45 @@ class Builder:
     def corde(self, teacher=None, encoder=None, retrain: bool = False, distill=None):
         """CoRDE distilled with ``cfg.distill`` (or ``distill``; inference-only settings excluded from its key,
         ``tasks`` when null)."""
-        from corde_rl.modules.mapping_step import MappingUpdate
-        from corde_rl.objectives.corde import CoRDELoss
-        from corde_rl.policies.corde import CoRDEPolicy
-        from corde_rl.training.corde import train_corde
 
         teacher = self.teacher() if teacher is None else self._own(teacher, "teacher")
         encoder = self.concept_encoder() if encoder is None else self._own(encoder, "concepts")
         d = self.cfg.distill if distill is None else distill
         key = {k: v for k, v in container(d).items() if k not in CORDE_INFERENCE_KEYS
-               and not (k == "tasks" and v is None)} | {"seed": distill_seed(self.cfg), "n_concepts": int(self.cfg.concepts.n_concepts)}
+               and not (k == "tasks" and v is None)} | {"seed": distill_seed(self.cfg),
+                                                        "n_concepts": int(self.cfg.concepts.n_concepts)}
         tasks = d.get("tasks")
         weights = None if tasks is None else {str(name): 1.0 for name in tasks}
 
         def build(path: Path) -> None:
             policy = self.corde_policy(teacher, encoder, d)
-            loss = CoRDELoss(float(d.data_weight), str(d.loss_weighting), teacher.schedule, str(d.router_target))
-            hook = MappingUpdate(policy.prior, alpha=float(d.mapping_alpha), eta=float(d.mapping_eta),
-                                 warmup=int(d.mapping_warmup))
-            with timed_training(path, steps=int(d.steps)):
-                train_corde(self.corde_pipeline(policy, d), loss, policy=policy,
-                            buffer=self.replay_buffer(int(d.batch_size), weights), steps=int(d.steps),
-                            lr_experts=float(d.lr_experts), lr_router=float(d.lr_router), cosine_lr=bool(d.cosine_lr),
-                            hooks=[hook], logger=self.logger, device=self.device, progress=self.progress)
-            save_checkpoint(path / "corde.pt", policy, kind="corde", config=key, extra={"eval": self.corde_sampling()})
+            self._distil_and_save(policy, teacher, d, path, key=key, steps=int(d.steps), task_weights=weights,
+                                  mapping_warmup=int(d.mapping_warmup))
 
         upstream = {"teacher": self.fingerprints["teacher"], "concepts": self.fingerprints["concepts"]}
         art = self._record(cached(self.cache_dir, "corde", config=key, build=build, rebuild=retrain,
                                   upstream=upstream))
         self.corde_path = art.path / "corde.pt"
         return self._load_corde(self.corde_path, d)
+
+    def _distil_and_save(self, policy, teacher, d, path: Path, *, key: dict, steps: int, task_weights,
+                         mapping_warmup: int, frozen_experts: int = 0) -> None:
+        """Trains ``policy`` with the losses, P_CE hook and optimiser settings of ``d`` (timed into
+        ``training.json``), then writes ``corde.pt``."""
+        from corde_rl.modules.mapping_step import MappingUpdate
+        from corde_rl.objectives.corde import CoRDELoss
+        from corde_rl.training.corde import train_corde
+
+        loss = CoRDELoss(float(d.data_weight), str(d.loss_weighting), teacher.schedule, str(d.router_target))
+        hook = MappingUpdate(policy.prior, alpha=float(d.mapping_alpha), eta=float(d.mapping_eta),
+                             warmup=mapping_warmup)
+        with timed_training(path, steps=steps):
+            train_corde(self.corde_pipeline(policy, d), loss, policy=policy,
+                        buffer=self.replay_buffer(int(d.batch_size), task_weights), steps=steps,
+                        lr_experts=float(d.lr_experts), lr_router=float(d.lr_router), cosine_lr=bool(d.cosine_lr),
+                        hooks=[hook], logger=self.logger, device=self.device, progress=self.progress,
+                        frozen_experts=frozen_experts)
+        save_checkpoint(path / "corde.pt", policy, kind="corde", config=key, extra={"eval": self.corde_sampling()})
 
     def _load_corde(self, path: Path, d):
         from corde_rl.policies.corde import CoRDEPolicy
@@ -324,10 +333,7 @@ class Builder:
         ``cfg.incremental.new_tasks``, its experts frozen: the router, the new experts and P_CE learn from
         batches with ``new_share`` new-task windows (the rest replays the old tasks' demos), the E-step
         over all experts. Returns (artefact, policy)."""
-        from corde_rl.modules.mapping_step import MappingUpdate
-        from corde_rl.objectives.corde import CoRDELoss
         from corde_rl.policies.expansion import add_experts
-        from corde_rl.training.corde import train_corde
 
         d, inc = self.cfg.distill, self.cfg.incremental
         new_tasks = [str(t) for t in inc.new_tasks]
@@ -350,16 +356,8 @@ class Builder:
             seed_everything(seed)
             policy = add_experts(base, int(inc.new_experts), new_mass=inc.get("new_mass"), new_peak=float(inc.new_peak),
                                  generator=torch.Generator().manual_seed(seed)).to(self.device).train()
-            loss = CoRDELoss(float(d.data_weight), str(d.loss_weighting), teacher.schedule, str(d.router_target))
-            hook = MappingUpdate(policy.prior, alpha=float(d.mapping_alpha), eta=float(d.mapping_eta),
-                                 warmup=int(inc.mapping_warmup))
-            with timed_training(path, steps=steps):
-                train_corde(self.corde_pipeline(policy), loss, policy=policy,
-                            buffer=self.replay_buffer(int(d.batch_size), weights), steps=steps,
-                            lr_experts=float(d.lr_experts), lr_router=float(d.lr_router), cosine_lr=bool(d.cosine_lr),
-                            hooks=[hook], logger=self.logger, device=self.device, progress=self.progress,
-                            frozen_experts=base.experts.n_experts)
-            save_checkpoint(path / "corde.pt", policy, kind="corde", config=key, extra={"eval": self.corde_sampling()})
+            self._distil_and_save(policy, teacher, d, path, key=key, steps=steps, task_weights=weights,
+                                  mapping_warmup=int(inc.mapping_warmup), frozen_experts=base.experts.n_experts)
 
         upstream = {"teacher": self.fingerprints["teacher"], "concepts": self.fingerprints["concepts"],
                     "base": base_fingerprint}

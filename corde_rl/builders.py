@@ -381,10 +381,11 @@ class Builder:
         teacher = self.teacher() if teacher is None else self._own(teacher, "teacher")
         v = self.cfg.vdd
         key = {k: x for k, x in container(v).items() if k not in ("gate", "seed")} | {"seed": distill_seed(self.cfg, "vdd")}
+        backbone = str(v.get("backbone", "own"))  # absent from vdd/default.yaml: its artefacts keep their keys
 
         def build(path: Path) -> None:
             seed_everything(key["seed"])
-            policy = VDDPolicy.from_teacher(teacher, str(v.gate), **container(v.net)).to(self.device)
+            policy = VDDPolicy.from_teacher(teacher, str(v.gate), backbone, **container(v.net)).to(self.device)
             train_vdd(policy, teacher, buffer=self.replay_buffer(int(v.batch_size)), steps=int(v.steps), lr=float(v.lr),
                       lr_gate=float(v.lr_gate), expert_steps=int(v.expert_steps), t_range=tuple(v.t_range),
                       n_samples=int(v.n_samples), cosine_lr=bool(v.cosine_lr), logger=self.logger,

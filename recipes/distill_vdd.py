@@ -28,16 +28,16 @@ def main(cfg: DictConfig) -> dict:
                            title=f"VDD: success {per_seed[0]['success_rate']:.2f}",
                            plot=bool(cfg.eval.plot))
     obs = dataset["observation"][: teacher.n_obs_steps].unsqueeze(0).to(device)
-    params = sum(p.numel() for p in policy.net.parameters())
+    params = sum(p.numel() for p in policy.net.parameters())  # on the trunk: its frozen copy included
     metrics = {"method": "vdd", "task": b.task.name, "seed": cfg.seed, "distill_seed": distill_seed(cfg, "vdd")} | summary | {
         "h_route": routing["h_route"], "h_post": routing["h_post"], "ppl": routing["ppl"],
-        "usage_min": routing["usage_min"], "params_trainable": params, "params_total": params,
+        "usage_min": routing["usage_min"], "params_trainable": policy.params_trainable, "params_total": params,
         "latency_ms": median_ms(lambda: policy.sample_chunk(obs), 20, 3, device), "fingerprints": b.fingerprints,
         "per_seed": per_seed}
     (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     print(f"VDD: success {summary['success_rate']:.3f} ± {summary['success_rate_std']:.3f}, task entropy "
           f"{summary.get('task_entropy', float('nan')):.3f}; H_route {routing['h_route']:.3f}, "
-          f"H_post {routing['h_post']:.3f}, PPL {routing['ppl']:.2f}; {params:,} parameters")
+          f"H_post {routing['h_post']:.3f}, PPL {routing['ppl']:.2f}; {policy.params_trainable:,} of {params:,} parameters trained")
     print(f"run directory: {run_dir}")
     return metrics
 

@@ -221,6 +221,11 @@ def test_distill_vdd_smoke_writes_metrics_and_a_reusable_checkpoint(teacher_run)
     first, second = (base / "vdd_run" / "vdd.pt").read_bytes(), (base / "vdd_rerun" / "vdd.pt").read_bytes()
     assert first == second  # the cached model, not a new one
     assert "VDD: success" in proc.stdout
+    assert metrics["params_trainable"] == metrics["params_total"]  # its own network, all of it trained
+    on_trunk, _ = run_cached("distill_vdd", base, "vdd_trunk_run", "vdd=trunk")
+    assert on_trunk["fingerprints"]["teacher"] == metrics["fingerprints"]["teacher"]
+    assert on_trunk["fingerprints"]["vdd"] != metrics["fingerprints"]["vdd"]
+    assert 0 < on_trunk["params_trainable"] < on_trunk["params_total"] / 2  # LoRA, stds and gate on a frozen trunk
 
 
 @pytest.mark.parametrize("recipe", ["distill_corde", "train_teacher"])

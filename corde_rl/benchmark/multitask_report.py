@@ -80,7 +80,8 @@ def multitask_section(task, results: dict, *, seeds, figures: Path, command: str
              f"method at one seed each: distillation seed and evaluation seed, {'/'.join(map(str, episodes)) or '?'} "
              f"rollouts = {len(tasks)} tasks in turn over held-out goal variations; one teacher and one concept encoder, "
              "seed 0; identical demos and step budgets; the distilled methods share the teacher's trunk, K and LoRA "
-             "settings, except VDD, which is its own network). Success is Meta-World's own check; "
+             "settings: VDD's Gaussian components are LoRA experts on the trunk, each mean an expert's one-call plan, "
+             "its gate CoRDE's router network). Success is Meta-World's own check; "
              "the macro mean weighs every task alike.", "",
              "| task | " + " | ".join(label(m) for m in names) + " |", "|---|" + "---|" * len(names)]
     for t in tasks:

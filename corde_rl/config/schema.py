@@ -25,6 +25,7 @@ ROUTER_TARGETS = ("responsibility", "score")  # CoRDELoss.ROUTER_TARGETS
 MAPPING_INITS = ("uniform", "identity", "assignment")  # ConceptPriorNet(mapping_init=...)
 FRESH_TARGETS = ("fresh_start", "pure_noise")  # make_corde_pipeline(fresh_target=...)
 VDD_GATES = ("sample", "argmax")  # VDDPolicy.GATES
+VDD_BACKBONES = ("own", "trunk")  # VDDPolicy.BACKBONES
 MODEL_KINDS = {  # denoiser kind -> its settings and their defaults (DiffusionTransformer, MLPDenoiser)
     "transformer": {"d_model": 64, "n_layers": 2, "n_heads": 4, "mlp_mult": 4},
     "mlp": {"hidden": 256, "n_layers": 4},
@@ -378,16 +379,21 @@ class VDDNetConfig(Config):
     GROUP: ClassVar[str] = "vdd.net"
 
     n_experts: int = 8
-    d_model: int = 64
+    d_model: int = 64       # own backbone only (vdd/default.yaml)
     n_layers: int = 2
     n_heads: int = 4
     gate_hidden: int = 128
     min_std: float = 1.0e-3
     init_std: float = 0.3
     init_bias_std: float = 0.5
+    rank: int = 3           # the teacher's trunk only (vdd/trunk.yaml): LoRA as distill/corde.yaml
+    alpha: float = 8.0
+    lora_mlp: bool = False
+    start: float = 0.8      # the level each component's one-call plan starts from
 
     def check(self) -> None:
-        positive(self, "n_experts", "d_model", "n_layers", "n_heads", "gate_hidden")
+        positive(self, "n_experts", "d_model", "n_layers", "n_heads", "gate_hidden", "rank")
+        need(self, "start", 0 < self.start <= 1, "must be a fraction in (0, 1]")
         need(self, "d_model", self.d_model % self.n_heads == 0, f"must be a multiple of vdd.net.n_heads={self.n_heads}")
         at_least(self, "min_std", low=0, strict=True)
         need(self, "init_std", self.init_std > self.min_std, f"must be a number > vdd.net.min_std={self.min_std}")
@@ -408,6 +414,7 @@ class VDDConfig(Config):
     t_range: tuple[int, int] = (1, 9)
     n_samples: int = 2
     gate: str = "sample"
+    backbone: str = "own"   # trunk: the mixture on the teacher's frozen trunk (vdd/trunk.yaml)
     net: VDDNetConfig = field(default_factory=VDDNetConfig)
 
     def check(self) -> None:
@@ -418,3 +425,4 @@ class VDDConfig(Config):
         low, high = self.t_range
         need(self, "t_range", 0 <= low < high, "must be diffusion steps [low, high) with 0 <= low < high")
         one_of(self, "gate", VDD_GATES)
+        one_of(self, "backbone", VDD_BACKBONES)

@@ -30,6 +30,10 @@ class NoiseSchedule(nn.Module):
         padded = torch.cat([self.alphas_cumprod.new_ones(1), self.alphas_cumprod])
         return padded[t.long() + 1]
 
+    def step_at(self, fraction: float) -> int:
+        """The step a chain started at ``fraction`` in (0, 1] of the schedule begins from."""
+        return max(0, min(self.num_steps - 1, int(round(fraction * self.num_steps)) - 1))
+
     def add_noise(self, x0: torch.Tensor, noise: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
         ab = self.alpha_bar(t).reshape(*t.shape, *([1] * (x0.dim() - t.dim())))
         return ab.sqrt() * x0 + (1 - ab).sqrt() * noise

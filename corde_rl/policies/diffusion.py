@@ -72,8 +72,7 @@ class DiffusionPolicy(nn.Module):
         """The schedule step a chain started at ``fraction`` of the schedule begins from."""
         if not 0.0 < fraction <= 1.0:
             raise ValueError(f"{what} must be in (0, 1], got {fraction}")
-        steps = self.schedule.num_steps
-        return max(0, min(steps - 1, int(round(fraction * steps)) - 1))
+        return self.schedule.step_at(fraction)
 
     @torch.no_grad()
     def sample_with(self, model, observation: torch.Tensor, *, nfe: int | None = None, sampler: str = "ancestral",

@@ -5,6 +5,8 @@ from torch import nn
 from corde_rl.data.normalizer import Normalizer
 from corde_rl.modules.base import CoRDEModule
 from corde_rl.nets.vdd import VDDNet
+from corde_rl.nets.vdd_trunk import TrunkVDDNet
+from corde_rl.policies.diffusion import DiffusionPolicy
 from corde_rl.utils.registry import register_kind
 
 
@@ -14,16 +16,27 @@ class VDDPolicy(nn.Module):
 
     ``gate="sample"`` draws the component from q(z|s) (keeps the modes), ``"argmax"`` takes the likeliest.
     The diffusion-sampling arguments of ``sample_chunk`` are accepted and ignored (no denoising here).
+    ``teacher`` (a ``DiffusionPolicy``'s hparams) puts the mixture on that teacher's trunk
+    (``TrunkVDDNet``: LoRA experts and a router, as CoRDE); without it VDD has its own ``VDDNet``.
     """
 
     GATES = ("sample", "argmax")
+    BACKBONES = ("own", "trunk")
 
-    def __init__(self, net: dict, n_action_steps: int, gate: str = "sample", clip_sample: float = 1.0):
+    def __init__(self, net: dict, n_action_steps: int, gate: str = "sample", clip_sample: float = 1.0,
+                 teacher: dict | None = None, trunk: nn.Module | None = None):
         super().__init__()
         if gate not in self.GATES:
             raise ValueError(f"gate must be one of {self.GATES}, got '{gate}'")
-        self.net = VDDNet(**net)
+        if teacher is None:
+            self.net = VDDNet(**net)
+        else:  # ``trunk``: the trained denoiser to copy (else an untrained one, for loading a checkpoint)
+            shape = DiffusionPolicy(**teacher)
+            self.net = TrunkVDDNet(shape.denoiser if trunk is None else trunk, shape.schedule,
+                                   prediction_type=shape.prediction_type, **net)
         self.hparams = dict(net=dict(net), n_action_steps=n_action_steps, gate=gate, clip_sample=clip_sample)
+        if teacher is not None:
+            self.hparams["teacher"] = dict(teacher)
         self.obs_dim, self.action_dim = net["obs_dim"], net["action_dim"]
         self.horizon, self.n_obs_steps, self.n_action_steps = net["horizon"], net["n_obs_steps"], n_action_steps
         if not 1 <= n_action_steps <= self.horizon:
@@ -33,12 +46,21 @@ class VDDPolicy(nn.Module):
         self.action_normalizer = Normalizer(self.action_dim)
 
     @classmethod
-    def from_teacher(cls, teacher, gate: str = "sample", **net) -> "VDDPolicy":
+    def from_teacher(cls, teacher, gate: str = "sample", backbone: str = "own", **net) -> "VDDPolicy":
+        """VDD for ``teacher``'s task and normalisers; ``backbone="trunk"``: on a copy of its frozen trunk."""
+        if backbone not in cls.BACKBONES:
+            raise ValueError(f"backbone must be one of {cls.BACKBONES}, got '{backbone}'")
+        on_trunk = dict(teacher=teacher.hparams, trunk=teacher.denoiser) if backbone == "trunk" else {}
         policy = cls(dict(obs_dim=teacher.obs_dim, n_obs_steps=teacher.n_obs_steps, horizon=teacher.horizon,
-                          action_dim=teacher.action_dim, **net), teacher.n_action_steps, gate, teacher.clip_sample)
+                          action_dim=teacher.action_dim, **net), teacher.n_action_steps, gate, teacher.clip_sample,
+                     **on_trunk)
         policy.obs_normalizer.load_state_dict(teacher.obs_normalizer.state_dict())
         policy.action_normalizer.load_state_dict(teacher.action_normalizer.state_dict())
         return policy
+
+    @property
+    def params_trainable(self) -> int:
+        return sum(p.numel() for p in self.net.parameters() if p.requires_grad)
 
     @torch.no_grad()
     def sample_chunk(self, observation: torch.Tensor, *, nfe=None, sampler=None,
@@ -66,5 +88,5 @@ class VDDPolicy(nn.Module):
 class VDDHead(CoRDEModule):
     """obs_norm -> vdd_mean [B, K, H, A], vdd_std [B, K, H, A], vdd_log_gate [B, K]."""
 
-    def __init__(self, net: VDDNet, in_keys=("obs_norm",), out_keys=("vdd_mean", "vdd_std", "vdd_log_gate")):
+    def __init__(self, net: nn.Module, in_keys=("obs_norm",), out_keys=("vdd_mean", "vdd_std", "vdd_log_gate")):
         super().__init__(net, in_keys=list(in_keys), out_keys=list(out_keys))

@@ -54,6 +54,14 @@ def identity_mismatch(cfg) -> bool:
             and cfg.concepts.get("n_concepts", 8) != cfg.distill.n_experts)
 
 
+def flat(tree: dict, prefix: str = "") -> dict:
+    """{"a": {"b": 1}} -> {"a.b": 1}"""
+    out = {}
+    for k, v in tree.items():
+        out |= flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v}
+    return out
+
+
 @pytest.mark.parametrize("recipe", RECIPES)
 def test_every_shipped_config_validates(make, recipe):
     for overrides in variants(make(recipe)):
@@ -68,10 +76,10 @@ def test_every_shipped_config_validates(make, recipe):
             assert (name in out) == (name in cfg), (overrides, name)
         for name, built in out.items():  # round trip, and the given keys keep their values
             if name in GROUPS:
-                given = OmegaConf.to_container(cfg[name], resolve=True)
+                given = flat(OmegaConf.to_container(cfg[name], resolve=True))
                 plain = built.to_dict()
                 assert json.loads(json.dumps(plain)) == plain
-                assert {k: plain[k] for k in given} == given, (overrides, name)
+                assert {k: flat(plain)[k] for k in given} == given, (overrides, name)
                 assert type(built).from_mapping(plain, name) == built, (overrides, name)
 
 
@@ -81,15 +89,16 @@ HIMACON_ONLY = ("d_concept", "horizons", "modalities", "coherence")
 DEFAULTS = [("data", "distill_corde", ()), ("model", "distill_corde", ()), ("diffusion", "distill_corde", ()),
             ("optim", "distill_corde", ()), ("concepts", "distill_corde", HIMACON_ONLY),
             ("distill", "distill_corde", ()), ("eval", "train_teacher", ()), ("logger", "distill_corde", ("mode",)),
-            ("vdd", "distill_vdd", ())]
+            ("vdd", "distill_vdd", ("backbone", "net.rank", "net.alpha", "net.lora_mlp", "net.start"))]
+
 
 
 @pytest.mark.parametrize("group,recipe,optional", DEFAULTS)
 def test_dataclass_defaults_are_the_yaml_defaults(make, group, recipe, optional):
     yaml = OmegaConf.to_container(make(recipe)[group], resolve=True)
-    plain = GROUPS[group]().to_dict()
-    assert {k: plain[k] for k in yaml} == yaml
-    assert set(plain) - set(yaml) <= set(optional)
+    plain, given = flat(GROUPS[group]().to_dict()), flat(yaml)
+    assert {k: plain[k] for k in given} == given
+    assert set(plain) - set(given) <= set(optional)
     assert GROUPS[group]() == from_mapping(GROUPS[group], yaml, group)
 
 
@@ -125,6 +134,7 @@ def test_choices_match_the_modules():
     assert set(schema.ROUTER_TARGETS) == set(CoRDELoss.ROUTER_TARGETS)
     assert set(schema.FRESH_TARGETS) == set(FRESH_TARGETS)
     assert set(schema.VDD_GATES) == set(VDDPolicy.GATES)
+    assert set(schema.VDD_BACKBONES) == set(VDDPolicy.BACKBONES)
     for kind in schema.SCHEDULES:
         NoiseSchedule(4, kind)
 

@@ -80,9 +80,14 @@ def test_one_component_fits_the_teachers_smoothed_gaussian(t):
     torch.testing.assert_close(log_std.exp().mean().item(), math.sqrt(s ** 2 + (1 - ab) / ab), atol=0.02, rtol=0.05)
 
 
-def test_vdd_policy_follows_its_gate_and_survives_a_checkpoint(tmp_path):
+NETS = {"own": dict(d_model=32, n_layers=1, n_heads=2, gate_hidden=16),
+        "trunk": dict(rank=2, gate_hidden=16, n_experts=4)}
+
+
+@pytest.mark.parametrize("backbone", sorted(NETS))
+def test_vdd_policy_follows_its_gate_and_survives_a_checkpoint(tmp_path, backbone):
     teacher = small_policy()
-    policy = VDDPolicy.from_teacher(teacher, "argmax", d_model=32, n_layers=1, n_heads=2, gate_hidden=16)
+    policy = VDDPolicy.from_teacher(teacher, "argmax", backbone, **NETS[backbone])
     obs = torch.randn(5, 2, 4) * 0.1
     mean, _, log_gate = policy.net(policy.obs_normalizer.normalize(obs))
     best = mean[torch.arange(5), log_gate.argmax(-1)].clamp(-1, 1)
@@ -96,5 +101,7 @@ def test_vdd_policy_follows_its_gate_and_survives_a_checkpoint(tmp_path):
     assert len(draws) > 1  # sampling the gate reaches more than one component
     with pytest.raises(ValueError, match="gate"):
         VDDPolicy.from_teacher(teacher, "top2")
+    with pytest.raises(ValueError, match="backbone"):
+        VDDPolicy.from_teacher(teacher, "argmax", "shared")
     with pytest.raises(ValueError, match="observation"):
         policy.sample_chunk(torch.randn(5, 3, 4))

@@ -12,6 +12,6 @@ analysis: docs/mt10_analysis.md  # hand-written reading of the tables, embedded 
 methods:
   diffusion_policy: {recipe: train_teacher, overrides: []}
   corde: {recipe: distill_corde, overrides: [distill=corde]}
-  vdd: {recipe: distill_vdd, overrides: []}
+  vdd: {recipe: distill_vdd, overrides: [vdd=trunk]}  # on the teacher's trunk, CoRDE's K / LoRA / budget
   evidence_only: {recipe: distill_corde, overrides: [distill=evidence_only]}
   incremental: {recipe: distill_incremental, overrides: []}

@@ -4,7 +4,6 @@ Demos -> teacher -> concept encoder -> CoRDE (each cached by its fingerprint) ->
 teacher evaluated on the same seeds; corde.pt, metrics.json and the routing pictures in the run dir.
 """
 import json
-from pathlib import Path
 
 import hydra
 import numpy as np
@@ -14,10 +13,10 @@ from omegaconf import DictConfig
 from tensordict import TensorDict
 
 from corde_rl.builders import Builder, distill_seed, start_run
-from corde_rl.metrics.expert_usage import (plot_concepts_experts_tasks, plot_usage_along_progress,
-                                           plot_usage_by_group, rollout_experts, stage_alignment, usage_by_group)
-from corde_rl.metrics.plots import plot_labels_on_paths, plot_mapping
-from corde_rl.evaluation.pictures import rollout_paths, save_rollout_artefacts
+from corde_rl.evaluation.pictures import save_rollout_artefacts
+from corde_rl.evaluation.rollout_routing import rollout_report
+from corde_rl.metrics.expert_usage import plot_concepts_experts_tasks
+from corde_rl.metrics.plots import plot_mapping
 from corde_rl.metrics.routing import mapping_information, routing_diagnostics
 from corde_rl.utils import seed_everything
 from corde_rl.utils.checkpoint import copy_checkpoint
@@ -37,32 +36,6 @@ def concepts_by_task(b, policy, device, windows: int = 512) -> np.ndarray:
             rows.append(policy.concept_prior(policy.inputs(TensorDict({"observation": obs}, [len(obs)])))
                         ["concept_probs"].mean(0).cpu().numpy())
     return np.stack(rows)
-
-
-def rollout_report(policy, task, result, run_dir: Path, device) -> dict:
-    """The active expert at every step of the first seed's rollouts: pictures and stage alignment."""
-    experts = rollout_experts(policy.route, result, device)
-    k = policy.experts.n_experts
-    steps = np.concatenate(experts)
-    states = [result.states(i)[: len(e)] for i, e in enumerate(experts)]
-    paths = rollout_paths(task, result)
-    if paths is not None:
-        plot_labels_on_paths(task, np.concatenate([p[: len(e)] for e, p in zip(experts, paths)]), labels=steps,
-                             n_labels=k, path=run_dir / "rollouts_by_expert.png",
-                             title="CoRDE rollouts, coloured by the active expert", legend="expert")
-    plot_usage_along_progress(experts, [task.progress(s) for s in states], n_experts=k,
-                              path=run_dir / "expert_usage.png", label=task.progress_label)
-    usage = np.bincount(steps, minlength=k) / len(steps)
-    report = {"usage": usage.tolist(), "usage_min": float(usage.min()),
-              "ppl": float(np.exp(-(usage * np.log(np.maximum(usage, 1e-12))).sum()))}
-    if task.phase(states[0]) is not None:
-        report["stage_nmi"] = stage_alignment(experts, [task.phase(s) for s in states])
-    if task.groups is not None and result.groups is not None:  # multi-task: which experts serve which task
-        per = usage_by_group(experts, result.groups, n_groups=len(task.groups), n_experts=k)
-        plot_usage_by_group(per, task.groups, run_dir / "experts_by_task.png")
-        report["usage_per_task"] = {name: row.tolist() for name, row in zip(task.groups, per)}
-        report["task_nmi"] = stage_alignment(experts, [np.full(len(e), g) for e, g in zip(experts, result.groups)])
-    return report
 
 
 @hydra.main(config_path="config", config_name="distill_corde", version_base="1.3")
@@ -86,7 +59,7 @@ def main(cfg: DictConfig) -> dict:
     summary, per_seed, results = b.evaluate(policy, corde_sampling)
     save_rollout_artefacts(b.task, results[0], run_dir=run_dir,
                            title=f"CoRDE: success {per_seed[0]['success_rate']:.2f}", plot=False)
-    rollout = rollout_report(policy, b.task, results[0], run_dir, device)
+    rollout = rollout_report(policy.route, policy.experts.n_experts, b.task, results[0], run_dir, device)
     if "usage_per_task" in rollout:  # concepts x experts x tasks in one picture
         per_task = concepts_by_task(b, policy, device)
         rollout["concepts_per_task"] = {name: row.tolist() for name, row in zip(b.task.groups, per_task)}

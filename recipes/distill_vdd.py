@@ -8,6 +8,7 @@ from omegaconf import DictConfig
 
 from corde_rl.builders import Builder, distill_seed, start_run
 from corde_rl.evaluation.pictures import save_rollout_artefacts
+from corde_rl.evaluation.rollout_routing import rollout_report
 from corde_rl.training.vdd import vdd_diagnostics, vdd_pipeline
 from corde_rl.utils.timing import median_ms
 
@@ -27,13 +28,15 @@ def main(cfg: DictConfig) -> dict:
     save_rollout_artefacts(b.task, results[0], run_dir=run_dir,
                            title=f"VDD: success {per_seed[0]['success_rate']:.2f}",
                            plot=bool(cfg.eval.plot))
+    rollout = rollout_report(policy.route, policy.net.n_experts, b.task, results[0], run_dir, device, name="VDD")
+    rollout["route"] = "the gate's likeliest component at each replan"
     obs = dataset["observation"][: teacher.n_obs_steps].unsqueeze(0).to(device)
     params = sum(p.numel() for p in policy.net.parameters())  # on the trunk: its frozen copy included
     metrics = {"method": "vdd", "task": b.task.name, "seed": cfg.seed, "distill_seed": distill_seed(cfg, "vdd")} | summary | {
         "h_route": routing["h_route"], "h_post": routing["h_post"], "ppl": routing["ppl"],
         "usage_min": routing["usage_min"], "params_trainable": policy.params_trainable, "params_total": params,
         "latency_ms": median_ms(lambda: policy.sample_chunk(obs), 20, 3, device), "fingerprints": b.fingerprints,
-        "per_seed": per_seed}
+        "rollout_routing": rollout, "per_seed": per_seed}
     (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     print(f"VDD: success {summary['success_rate']:.3f} ± {summary['success_rate_std']:.3f}, task entropy "
           f"{summary.get('task_entropy', float('nan')):.3f}; H_route {routing['h_route']:.3f}, "

@@ -226,6 +226,9 @@ def test_distill_vdd_smoke_writes_metrics_and_a_reusable_checkpoint(teacher_run)
     assert on_trunk["fingerprints"]["teacher"] == metrics["fingerprints"]["teacher"]
     assert on_trunk["fingerprints"]["vdd"] != metrics["fingerprints"]["vdd"]
     assert 0 < on_trunk["params_trainable"] < on_trunk["params_total"] / 2  # LoRA, stds and gate on a frozen trunk
+    for m in (metrics, on_trunk):  # the gate's likeliest component along the rollouts
+        usage = m["rollout_routing"]["usage"]
+        assert len(usage) == 8 and abs(sum(usage) - 1) < 1e-6 and "stage_nmi" in m["rollout_routing"]
 
 
 @pytest.mark.parametrize("recipe", ["distill_corde", "train_teacher"])

@@ -63,6 +63,14 @@ class VDDPolicy(nn.Module):
         return sum(p.numel() for p in self.net.parameters() if p.requires_grad)
 
     @torch.no_grad()
+    def route(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Raw history -> (the gate's likeliest component [B, 1], weight 1): with ``gate="sample"`` the
+        component a plan uses is a draw from the gate, so this is its mode, for routing diagnostics."""
+        log_gate = self.net(self.obs_normalizer.normalize(observation))[2]
+        index = log_gate.argmax(-1, keepdim=True)
+        return index, torch.ones_like(index, dtype=log_gate.dtype)
+
+    @torch.no_grad()
     def sample_chunk(self, observation: torch.Tensor, *, nfe=None, sampler=None,
                      generator: torch.Generator | None = None, warm_chunk=None, warm_start=None,
                      fresh_start=None, noise=None) -> torch.Tensor:

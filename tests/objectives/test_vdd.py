@@ -92,6 +92,8 @@ def test_vdd_policy_follows_its_gate_and_survives_a_checkpoint(tmp_path, backbon
     mean, _, log_gate = policy.net(policy.obs_normalizer.normalize(obs))
     best = mean[torch.arange(5), log_gate.argmax(-1)].clamp(-1, 1)
     torch.testing.assert_close(policy.sample_chunk(obs), policy.action_normalizer.unnormalize(best))
+    index, weight = policy.route(obs)  # routing diagnostics: the gate's mode
+    assert torch.equal(index[:, 0], log_gate.argmax(-1)) and torch.equal(weight, torch.ones(5, 1))
     save_checkpoint(tmp_path / "vdd.pt", policy, kind="vdd")
     loaded, _ = load_checkpoint(tmp_path / "vdd.pt")
     torch.testing.assert_close(loaded.sample_chunk(obs), policy.sample_chunk(obs))

@@ -2,6 +2,7 @@
 import datetime
 import re
 from pathlib import Path
+from typing import NamedTuple
 
 import matplotlib
 
@@ -38,13 +39,22 @@ def by_method(results: dict) -> dict:
     return out
 
 
-def mean_std(rows: list[dict], key: str) -> tuple[float, float] | None:
+class MeanStd(NamedTuple):
+    mean: float
+    std: float
+    n: int
+
+
+def mean_std(rows: list[dict], key: str) -> MeanStd | None:
     values = [r[key] for r in rows if r.get(key) is not None]
-    return (float(np.mean(values)), float(np.std(values))) if values else None
+    return MeanStd(float(np.mean(values)), float(np.std(values)), len(values)) if values else None
 
 
 def fmt(stat, digits: int = 3) -> str:
-    return "—" if stat is None else f"{stat[0]:.{digits}f} ± {stat[1]:.{digits}f}"
+    """mean ± std over seeds; one seed: its value alone (no spread to show)."""
+    if stat is None:
+        return "—"
+    return f"{stat[0]:.{digits}f}" if getattr(stat, "n", 2) == 1 else f"{stat[0]:.{digits}f} ± {stat[1]:.{digits}f}"
 
 
 def label(method: str) -> str:

@@ -27,10 +27,10 @@ def test_section_lists_each_task_the_macro_mean_and_the_incremental_figures(tmp_
                          incremental={"n_experts": 3, "old_tasks_success": 0.88, "new_tasks_success": 0.8,
                                       "success_rate": 0.85, "train_seconds": 30.0, "train_steps": 6})])
     text = multitask_section(ThreeTasks(), results, seeds=[0, 1], figures=tmp_path, command="cmd")
-    assert "| a-v3 | 1.000 ± 0.000 | 0.900 ± 0.100 |" in text  # teacher, then CoRDE: mean ± std over seeds
-    assert "| **macro mean** | **1.000 ± 0.000** | **0.500 ± 0.000** |" in text
+    assert "| a-v3 | 1.000 | 0.900 ± 0.100 |" in text  # teacher (one seed: no spread), CoRDE: mean ± std over seeds
+    assert "| **macro mean** | **1.000** | **0.500 ± 0.000** |" in text
     assert "| seeds | 1/1 | 2/2 |" not in text and "| seeds | 1/2 | 2/2 |" in text
-    assert "| + K' experts grown, old experts frozen | 3 | 0.880 ± 0.000 | 0.800 ± 0.000 |" in text
+    assert "| + K' experts grown, old experts frozen | 3 | 0.880 | 0.800 |" in text
     assert "forgetting (old-task success, base − after growth): 0.020" in text
     assert "diffusion_policy seed 1" in text and "corde seed 1" not in text.split("## Cells not run yet")[1]
     assert (tmp_path / "toy3_per_task.png").stat().st_size > 1000

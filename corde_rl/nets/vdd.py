@@ -60,6 +60,14 @@ class VDDNet(nn.Module):
         std = F.softplus(self.std_head(features)).reshape(shape) + self.min_std
         return mean, std, self.gate(features.detach())
 
+    def log_gate(self, obs_norm: torch.Tensor) -> torch.Tensor:
+        return self.gate(self.backbone.encode(obs_norm))
+
+    def component_mean(self, obs_norm: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+        """Component ``index[b]``'s mean for each row, [B, H, A] (one backbone pass computes them all)."""
+        mean = self(obs_norm)[0]
+        return mean[torch.arange(len(index), device=mean.device), index]
+
     def gate_parameters(self):
         return self.gate.parameters()
 

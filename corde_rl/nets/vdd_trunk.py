@@ -39,6 +39,9 @@ class TrunkVDDNet(nn.Module):
                                                  float(torch.log(torch.expm1(torch.tensor(init_std - min_std))))))
         self.gate = RouterNet(obs_dim=obs_dim, n_obs_steps=n_obs_steps, n_experts=n_experts, hidden=gate_hidden)
 
+    def _x0(self, out: torch.Tensor, x_t: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+        return self.schedule.split_prediction(out, x_t, t, self.prediction_type)[0]
+
     def means(self, obs_norm: torch.Tensor) -> torch.Tensor:
         """[B, n, O] -> every expert's one-call plan from its own start chunk, [B, K, H, A]."""
         b, k = obs_norm.shape[0], self.n_experts
@@ -47,14 +50,23 @@ class TrunkVDDNet(nn.Module):
         obs = obs_norm.unsqueeze(0).expand(k, *obs_norm.shape)
         with self.experts.routing(None):
             out = self.experts.trunk(x_t, obs, t)  # [K, B, H, A]: expert z on its own chunk
-        x0, _ = self.schedule.split_prediction(out, x_t, t, self.prediction_type)
-        return x0.movedim(0, 1)
+        return self._x0(out, x_t, t).movedim(0, 1)
+
+    def component_mean(self, obs_norm: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+        """Component ``index[b]``'s mean for each row, [B, H, A]: one routed trunk pass, not K."""
+        x_t = self.start_chunk[index]
+        t = torch.full(index.shape, self.start_step, device=obs_norm.device, dtype=torch.long)
+        out = self.experts.forward_routed(x_t, obs_norm, t, index[:, None])[:, 0]
+        return self._x0(out, x_t, t)
+
+    def log_gate(self, obs_norm: torch.Tensor) -> torch.Tensor:
+        return torch.log_softmax(self.gate(obs_norm), -1)
 
     def forward(self, obs_norm: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Normalised history [B, n, O] -> means [B, K, H, A], stds [B, K, H, A], log gate [B, K]."""
         mean = self.means(obs_norm)
         std = (F.softplus(self.std_param) + self.min_std).expand_as(mean)
-        return mean, std, torch.log_softmax(self.gate(obs_norm), -1)
+        return mean, std, self.log_gate(obs_norm)
 
     def gate_parameters(self):
         return self.gate.parameters()

@@ -66,7 +66,7 @@ class VDDPolicy(nn.Module):
     def route(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Raw history -> (the gate's likeliest component [B, 1], weight 1): with ``gate="sample"`` the
         component a plan uses is a draw from the gate, so this is its mode, for routing diagnostics."""
-        log_gate = self.net(self.obs_normalizer.normalize(observation))[2]
+        log_gate = self.net.log_gate(self.obs_normalizer.normalize(observation))
         index = log_gate.argmax(-1, keepdim=True)
         return index, torch.ones_like(index, dtype=log_gate.dtype)
 
@@ -77,14 +77,14 @@ class VDDPolicy(nn.Module):
         if observation.dim() != 3 or tuple(observation.shape[1:]) != (self.n_obs_steps, self.obs_dim):
             raise ValueError(f"observation has shape {list(observation.shape)}, "
                              f"expected [B, {self.n_obs_steps}, {self.obs_dim}]")
-        mean, _, log_gate = self.net(self.obs_normalizer.normalize(observation))
+        obs = self.obs_normalizer.normalize(observation)
+        log_gate = self.net.log_gate(obs)
         if self.gate == "sample":
             index = torch.multinomial(log_gate.exp(), 1, generator=generator)
         else:
             index = log_gate.argmax(-1, keepdim=True)
-        chunk = mean.gather(1, index[..., None, None].expand(-1, 1, *mean.shape[2:])).squeeze(1)
+        chunk = self.net.component_mean(obs, index[:, 0])
         return self.action_normalizer.unnormalize(chunk.clamp(-self.clip_sample, self.clip_sample))
-
 
     def make_planner(self, *, nfe=None, sampler: str = "ancestral", fresh_start=None, warm_start=None, refine_start=None):
         """observation -> action_plan (one call; the diffusion settings, refine_start too, are accepted and unused)."""

@@ -39,6 +39,8 @@ def test_each_component_starts_as_the_teachers_one_call_plan_from_its_own_noise(
     torch.testing.assert_close(moved[:, [0, 2]], mean[:, [0, 2]])
     torch.testing.assert_close(moved[:, 1], (x_t - (1 - ab).sqrt() * eps) / ab.sqrt())
     assert (moved[:, 1] - mean[:, 1]).abs().max() > 1e-3
+    index = torch.tensor([2, 1, 0, 1, 2])  # inference runs only the chosen expert: the same means
+    torch.testing.assert_close(net.component_mean(obs, index), moved[torch.arange(5), index])
     torch.testing.assert_close(std, torch.full_like(std, 0.3))
     torch.testing.assert_close(log_gate.exp().sum(-1), torch.ones(5))
     # the start chunk is the zero chunk noised to the start level: unit noise scaled by sqrt(1 - ab)

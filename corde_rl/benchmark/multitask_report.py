@@ -92,7 +92,8 @@ def multitask_section(task, results: dict, *, seeds, figures: Path, command: str
     if names:
         bars = plot_per_task(grouped, tasks, figures / f"{task.name}_per_task.png")
         lines += [f"![success per task and method]({bars.name})", ""]
-    lines += ["## Routing (4096 training windows; rollouts of the first seed)", "",
+    lines += ["## Routing (H_route, H_post, PPL, smallest expert: 4096 training windows; NMI: the active expert "
+              "along each cell's rollouts; mean ± std over cells)", "",
               "| method | H_route | H_post | PPL | smallest expert | NMI(active expert, task) | trainable params |",
               "|---|---|---|---|---|---|---|"]
     for m in [m for m in names if m != "diffusion_policy"]:
@@ -101,12 +102,15 @@ def multitask_section(task, results: dict, *, seeds, figures: Path, command: str
                      f"{fmt(mean_std(rows, 'ppl'), 2)} | {fmt(mean_std(rows, 'usage_min'))} | "
                      f"{fmt(mean_std([r.get('rollout_routing') or {} for r in rows], 'task_nmi'), 2)} | "
                      f"{rows[0].get('params_trainable', 0):,} |")
-    corde_dir = (cell_dirs or {}).get("corde")
-    for picture, caption in (("experts_by_task.png", "CoRDE: which experts serve which task (rollouts, seed 0)"),
-                             ("p_ce.png", "CoRDE: the learnt P_CE(z|c), concepts × experts")):
-        if corde_dir is not None and (Path(corde_dir) / picture).exists():
-            target = figures / f"{task.name}_{picture}"
-            shutil.copyfile(Path(corde_dir) / picture, target)
+    pictures = (("corde", "experts_by_task.png", "", "CoRDE: which experts serve which task (rollouts, seed 0)"),
+                ("corde", "p_ce.png", "", "CoRDE: the learnt P_CE(z|c), concepts × experts"),
+                ("vdd", "experts_by_task.png", "vdd_",
+                 "VDD: which components serve which task (the gate's likeliest, rollouts, seed 0)"))
+    for method, picture, prefix, caption in pictures:
+        source = (cell_dirs or {}).get(method)
+        if source is not None and (Path(source) / picture).exists():
+            target = figures / f"{task.name}_{prefix}{picture}"
+            shutil.copyfile(Path(source) / picture, target)
             lines += ["", f"![{caption}]({target.name})"]
     lines += ["", "## Incremental experts", ""] + incremental_lines(grouped.get("incremental", []), n_seeds)
     if analysis is not None and Path(analysis).exists():

@@ -29,6 +29,11 @@ def main(cfg: DictConfig) -> dict:
     run_dir, device, _ = start_run(cfg, "evaluate")
     task = make_task(cfg)
     policy, payload = load_checkpoint(cfg.checkpoint, map_location=device)
+    if cfg.gate is not None:
+        if payload["kind"] != "vdd" or cfg.gate not in policy.GATES:
+            raise ValueError(f"gate={cfg.gate}: only a VDD checkpoint takes a gate, one of ('sample', 'argmax'); "
+                             f"{cfg.checkpoint} is a '{payload['kind']}' checkpoint")
+        policy.gate = str(cfg.gate)
     sampling = checkpoint_sampling(cfg.eval, payload)
     summary, per_seed, results = evaluate_over_seeds(policy, task, seeds=list(cfg.eval.seeds),
                                                      n_episodes=int(cfg.eval.n_episodes), device=device,
@@ -42,6 +47,8 @@ def main(cfg: DictConfig) -> dict:
     print(f"NFE {summary['nfe']} ({summary['sampler']}): success {summary['success_rate']:.3f} ± "
           f"{summary['success_rate_std']:.3f}, task entropy {summary.get('task_entropy', float('nan')):.3f} ± "
           f"{summary.get('task_entropy_std', float('nan')):.3f}")
+    for name, value in summary.get("success_rate_per_task", {}).items():
+        print(f"  {name:26s}{value:.3f} ± {summary['success_rate_per_task_std'][name]:.3f}")
     return metrics
 
 

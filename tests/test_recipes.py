@@ -229,6 +229,13 @@ def test_distill_vdd_smoke_writes_metrics_and_a_reusable_checkpoint(teacher_run)
     for m in (metrics, on_trunk):  # the gate's likeliest component along the rollouts
         usage = m["rollout_routing"]["usage"]
         assert len(usage) == 8 and abs(sum(usage) - 1) < 1e-6 and "stage_nmi" in m["rollout_routing"]
+    run_recipe("evaluate", f"checkpoint={base / 'vdd_trunk_run' / 'vdd.pt'}", "budget=smoke", "gate=argmax",
+               f"hydra.run.dir={base / 'vdd_argmax'}")
+    assert json.loads((base / "vdd_argmax" / "metrics.json").read_text())["method"] == "vdd"
+    wrong = subprocess.run([sys.executable, str(ROOT / "recipes" / "evaluate.py"), f"checkpoint={base / 'teacher' / 'teacher.pt'}",
+                            "budget=smoke", "gate=argmax", f"hydra.run.dir={base / 'gate_on_teacher'}"],
+                           capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert wrong.returncode != 0 and "only a VDD checkpoint takes a gate" in wrong.stderr
 
 
 @pytest.mark.parametrize("recipe", ["distill_corde", "train_teacher"])

@@ -8,6 +8,7 @@ defaults:
   - budget: default
 
 checkpoint: ???       # path to a checkpoint written by a training recipe (e.g. RUN_DIR/teacher.pt)
+gate: null            # VDD checkpoints: sample | argmax (null: the checkpoint's own)
 seed: 0
 device: auto
 progress: true

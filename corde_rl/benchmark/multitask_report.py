@@ -92,15 +92,16 @@ def multitask_section(task, results: dict, *, seeds, figures: Path, command: str
     if names:
         bars = plot_per_task(grouped, tasks, figures / f"{task.name}_per_task.png")
         lines += [f"![success per task and method]({bars.name})", ""]
-    lines += ["## Routing (H_route, H_post, PPL, smallest expert: 4096 training windows; NMI: the active expert "
-              "along each cell's rollouts; mean ± std over cells)", "",
-              "| method | H_route | H_post | PPL | smallest expert | NMI(active expert, task) | trainable params |",
-              "|---|---|---|---|---|---|---|"]
+    lines += ["## Routing (H_route, H_post, PPL, smallest expert: 4096 training windows; rollout PPL, NMI: the "
+              "active expert along each cell's rollouts; mean ± std over cells)", "",
+              "| method | H_route | H_post | PPL | smallest expert | rollout PPL | NMI(active expert, task) | trainable params |",
+              "|---|---|---|---|---|---|---|---|"]
     for m in [m for m in names if m != "diffusion_policy"]:
         rows = grouped[m]
+        rollouts = [r.get("rollout_routing") or {} for r in rows]
         lines.append(f"| {label(m)} | {fmt(mean_std(rows, 'h_route'), 2)} | {fmt(mean_std(rows, 'h_post'), 2)} | "
                      f"{fmt(mean_std(rows, 'ppl'), 2)} | {fmt(mean_std(rows, 'usage_min'))} | "
-                     f"{fmt(mean_std([r.get('rollout_routing') or {} for r in rows], 'task_nmi'), 2)} | "
+                     f"{fmt(mean_std(rollouts, 'ppl'), 2)} | {fmt(mean_std(rollouts, 'task_nmi'), 2)} | "
                      f"{rows[0].get('params_trainable', 0):,} |")
     pictures = (("corde", "experts_by_task.png", "", "CoRDE: which experts serve which task (rollouts, seed 0)"),
                 ("corde", "p_ce.png", "", "CoRDE: the learnt P_CE(z|c), concepts × experts"),

@@ -59,7 +59,8 @@ def main(cfg: DictConfig) -> dict:
     summary, per_seed, results = b.evaluate(policy, corde_sampling)
     save_rollout_artefacts(b.task, results[0], run_dir=run_dir,
                            title=f"CoRDE: success {per_seed[0]['success_rate']:.2f}", plot=False)
-    rollout = rollout_report(policy.route, policy.experts.n_experts, b.task, results[0], run_dir, device)
+    rollout = rollout_report(policy.route, policy.experts.n_experts, task=b.task, result=results[0],
+                             run_dir=run_dir, device=device)
     if "usage_per_task" in rollout:  # concepts x experts x tasks in one picture
         per_task = concepts_by_task(b, policy, device)
         rollout["concepts_per_task"] = {name: row.tolist() for name, row in zip(b.task.groups, per_task)}

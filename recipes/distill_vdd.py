@@ -28,7 +28,8 @@ def main(cfg: DictConfig) -> dict:
     save_rollout_artefacts(b.task, results[0], run_dir=run_dir,
                            title=f"VDD: success {per_seed[0]['success_rate']:.2f}",
                            plot=bool(cfg.eval.plot))
-    rollout = rollout_report(policy.route, policy.net.n_experts, b.task, results[0], run_dir, device, name="VDD")
+    rollout = rollout_report(policy.route, policy.net.n_experts, task=b.task, result=results[0], run_dir=run_dir,
+                             device=device, name="VDD")
     rollout["route"] = "the gate's likeliest component at each replan"
     obs = dataset["observation"][: teacher.n_obs_steps].unsqueeze(0).to(device)
     params = sum(p.numel() for p in policy.net.parameters())  # on the trunk: its frozen copy included

@@ -9,7 +9,7 @@ from corde_rl.metrics.expert_usage import (plot_usage_along_progress, plot_usage
 from corde_rl.metrics.plots import plot_labels_on_paths
 
 
-def rollout_report(route, n_experts: int, task, result, run_dir: Path, device, name: str = "CoRDE") -> dict:
+def rollout_report(route, n_experts: int, *, task, result, run_dir: Path, device, name: str = "CoRDE") -> dict:
     """``route(observation) -> (expert index [B, k], weights)`` (e.g. ``CoRDEPolicy.route``) at every replan
     of ``result``'s rollouts: usage, PPL, NMI with the task's stages and (multi-task) with the task."""
     experts = rollout_experts(route, result, device)

@@ -23,7 +23,7 @@ class VDDPolicy(nn.Module):
     GATES = ("sample", "argmax")
     BACKBONES = ("own", "trunk")
 
-    def __init__(self, net: dict, n_action_steps: int, gate: str = "sample", clip_sample: float = 1.0,
+    def __init__(self, net: dict, n_action_steps: int, *, gate: str = "sample", clip_sample: float = 1.0,
                  teacher: dict | None = None, trunk: nn.Module | None = None):
         super().__init__()
         if gate not in self.GATES:
@@ -52,8 +52,8 @@ class VDDPolicy(nn.Module):
             raise ValueError(f"backbone must be one of {cls.BACKBONES}, got '{backbone}'")
         on_trunk = dict(teacher=teacher.hparams, trunk=teacher.denoiser) if backbone == "trunk" else {}
         policy = cls(dict(obs_dim=teacher.obs_dim, n_obs_steps=teacher.n_obs_steps, horizon=teacher.horizon,
-                          action_dim=teacher.action_dim, **net), teacher.n_action_steps, gate, teacher.clip_sample,
-                     **on_trunk)
+                          action_dim=teacher.action_dim, **net), teacher.n_action_steps, gate=gate,
+                     clip_sample=teacher.clip_sample, **on_trunk)
         policy.obs_normalizer.load_state_dict(teacher.obs_normalizer.state_dict())
         policy.action_normalizer.load_state_dict(teacher.action_normalizer.state_dict())
         return policy

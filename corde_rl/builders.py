@@ -12,6 +12,7 @@ holds those of this run.
 """
 import hashlib
 import json
+import os
 from pathlib import Path
 
 import torch
@@ -23,14 +24,26 @@ from corde_rl.evaluation.demos import replay_demos
 from corde_rl.evaluation.seeds import evaluate_over_seeds
 from corde_rl.tasks import get_task
 from corde_rl.utils import seed_everything
+from corde_rl.utils import distributed
 from corde_rl.utils.cache import cached
 from corde_rl.utils.checkpoint import load_checkpoint, save_checkpoint
+from corde_rl.utils.source_hash import code_identity
 from corde_rl.utils.timing import timed_training
 
 __all__ = ["Builder", "resolve_device", "make_task", "start_run"]
 
 CONCEPT_KINDS = ("autocgp", "himacon", "oracle", "none")
 CORDE_INFERENCE_KEYS = ("beta", "top_k", "eval", "seed")  # not part of a distilled CoRDE's key
+# the modules whose code (and what they import) builds each kind; the builders' own text counts for all
+KIND_SOURCES = {
+    "demos": ("corde_rl.data.dataset", "corde_rl.evaluation.demos"),  # + the task's own module
+    "teacher": ("corde_rl.training.teacher", "corde_rl.data.replay"),
+    "concepts": ("corde_rl.concepts.training", "corde_rl.data.replay"),
+    "corde": ("corde_rl.training.corde", "corde_rl.modules.pipeline", "corde_rl.modules.mapping_step",
+              "corde_rl.objectives.corde", "corde_rl.policies.corde", "corde_rl.policies.expansion",
+              "corde_rl.data.replay"),
+    "vdd": ("corde_rl.training.vdd", "corde_rl.policies.vdd", "corde_rl.data.replay"),
+}
 
 
 def resolve_device(name: str = "auto") -> torch.device:
@@ -65,12 +78,54 @@ def start_run(cfg, experiment: str) -> tuple:
     from corde_rl.config import validate_config
     from corde_rl.utils.logging import make_logger
 
+    hydra_cfg = HydraConfig.get()
+    check_top_level_keys(cfg, recipe_keys(hydra_cfg))
     validate_config(cfg)
-    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    device = resolve_device(cfg.device)
+    strategy = distributed.init_distributed(device)
+    if strategy.distributed and device.type == "cuda":
+        device = torch.device(f"cuda:{int(os.environ.get('LOCAL_RANK', strategy.rank))}")
+    run_dir = Path(hydra_cfg.runtime.output_dir)
     seed_everything(cfg.seed)
-    logger = make_logger(cfg.logger.backend, run_dir, experiment=experiment, project=cfg.logger.project,
-                         wandb_mode=cfg.logger.get("mode"), config=container(cfg))
-    return run_dir, resolve_device(cfg.device), logger
+    logger = None
+    if strategy.is_main:
+        logger = make_logger(cfg.logger.backend, run_dir, experiment=experiment, project=cfg.logger.project,
+                             wandb_mode=cfg.logger.get("mode"), config=container(cfg))
+    return run_dir, device, logger
+
+
+def recipe_keys(hydra_cfg) -> set[str]:
+    """The top-level keys the running recipe's own yaml defines (its settings and its default groups)."""
+    import yaml
+
+    name = hydra_cfg.job.config_name
+    for source in hydra_cfg.runtime.config_sources:
+        if source.provider == "main" and source.path.startswith("file://"):
+            path = Path(source.path[len("file://"):]) / f"{name}.yaml"
+            if path.is_file():
+                text = yaml.safe_load(path.read_text()) or {}
+                groups = {next(iter(d)) if isinstance(d, dict) else d for d in text.get("defaults", [])}
+                return set(text) | {str(g).split("@")[0].lstrip("/") for g in groups}
+    return set()
+
+
+def check_top_level_keys(cfg, own: set[str]) -> None:
+    """Every top-level key is one the recipe, a config group or the shared run settings define: a typo
+    (``+retrian=true``) stops the run, naming the key and the nearest known ones."""
+    import dataclasses
+    import difflib
+
+    from corde_rl.config import GROUPS, ConfigError, RunConfig
+    from corde_rl.config.validate import FREE_GROUPS
+
+    if not own:
+        return
+    known = own | set(GROUPS) | set(FREE_GROUPS) | {f.name for f in dataclasses.fields(RunConfig)} | {"hydra"}
+    for key in cfg.keys():
+        if key not in known:
+            near = difflib.get_close_matches(str(key), sorted(known), n=3)
+            raise ConfigError(str(key), cfg.get(key), "not a setting of this recipe"
+                              + (f"; did you mean {' or '.join(near)}?" if near else f"; known: {sorted(known)}"))
 
 
 def distill_seed(cfg, group: str = "distill") -> int:
@@ -91,19 +146,57 @@ class Builder:
         self.cache_dir = Path(cfg.cache_dir)
         self.task = make_task(cfg)
         self.fingerprints: dict[str, str] = {}
+        self.artefacts: dict = {}  # kind -> the Artefact this run used (its fingerprint, code, stale flag)
+        self._made: dict = {}  # id(module) -> (module, kind, artefact) of the teachers / encoders made here
         self.demo_stats: dict = {}
         self._dataset = None
+        self.strategy = distributed.current()
+        self.resume = bool(cfg.get("resume", False))
+        self.checkpoint_every = int(cfg.get("checkpoint_every", 0) or 0)
+        self.reuse_stale = bool(cfg.get("reuse_stale", False))
 
-    def _own(self, artefact, kind: str):
-        """An artefact passed back in must be one this builder made: its fingerprint keys what is built on it."""
-        if kind not in self.fingerprints:
+    def _own(self, module, kind: str):
+        """A module passed back in must be one this builder made: its artefact keys what is built on it (the
+        artefact it came from, not merely the last one of its kind)."""
+        made = self._made.get(id(module))
+        if made is None or made[0] is not module or made[1] != kind:
             raise ValueError(f"pass the {kind} this Builder made (b.{'teacher' if kind == 'teacher' else 'concept_encoder'}()"
                              f"), or none: its fingerprint keys the artefacts built on it")
-        return artefact
+        self.artefacts[kind] = made[2]
+        self.fingerprints[kind] = made[2] if isinstance(made[2], str) else made[2].fingerprint
+        return module
+
+    def _made_by(self, module, kind: str, artefact):
+        self._made[id(module)] = (module, kind, artefact)
+        return module
 
     def _record(self, artefact):
         self.fingerprints[artefact.kind] = artefact.fingerprint
+        self.artefacts[artefact.kind] = artefact
         return artefact
+
+    def code(self, kind: str) -> dict:
+        """The code identity of ``kind`` (its source hash and package versions)."""
+        roots = KIND_SOURCES[kind] + ((type(self.task).__module__,) if kind == "demos" else ())
+        return code_identity(roots, shallow=("corde_rl.builders",))
+
+    def _cached(self, kind: str, *, config, build, upstream=None, rebuild: bool = False, collective: bool = True):
+        return cached(self.cache_dir, kind, config=config, build=build, upstream=upstream, rebuild=rebuild,
+                      code=self.code(kind), reuse_stale=self.reuse_stale, collective=collective)
+
+    def checkpoint_spec(self, resume_dir: Path, name: str, key: dict):
+        """The training loop's periodic state in the artefact's resume directory (``resume=true`` continues it)."""
+        from corde_rl.training.loop import CheckpointSpec
+
+        return CheckpointSpec(Path(resume_dir) / f"{name}_state.pt", every=self.checkpoint_every, resume=self.resume,
+                              config=json.loads(json.dumps(key, default=str)))
+
+    def upstream(self, *kinds: str) -> dict:
+        return {k: self.artefacts.get(k, self.fingerprints.get(k)) for k in kinds}
+
+    def artefact_report(self) -> dict:
+        """{kind: {fingerprint, source, stale}} of every artefact this run used (for metrics.json)."""
+        return {k: a.summary() for k, a in self.artefacts.items()}
 
     # demonstrations
     def demos(self):
@@ -118,7 +211,7 @@ class Builder:
         key = {"task": task.name, "env": task.settings, "scene": task.fingerprint(), "demo": demo,
                "n_demos": int(cfg.data.n_demos), "seed": int(cfg.data.seed)}
 
-        def build(path: Path) -> None:
+        def build(path: Path, resume: Path) -> None:
             from tqdm.auto import tqdm
 
             with tqdm(total=key["n_demos"], desc="demos", disable=not self.progress) as bar:
@@ -128,7 +221,7 @@ class Builder:
             stats = replay_demos(task, td) | dict(task.last_demo_stats)
             (path / "stats.json").write_text(json.dumps(stats, indent=2))
 
-        return self._load_demos(cached(self.cache_dir, "demos", config=key, build=build))
+        return self._load_demos(self._cached("demos", config=key, build=build, collective=False))
 
     def _demos_from_hdf5(self, file: Path, obs_keys):
         from corde_rl.data.hdf5 import read_hdf5
@@ -136,13 +229,13 @@ class Builder:
         keys = None if obs_keys is None else [str(k) for k in obs_keys]
         key = {"hdf5_sha256": hashlib.sha256(file.read_bytes()).hexdigest(), "obs_keys": keys}
 
-        def build(path: Path) -> None:
+        def build(path: Path, resume: Path) -> None:
             td = read_hdf5(file, obs_keys=keys)
             save_dataset(td, path / "data")
             stats = replay_demos(self.task, td, replay=False) | {"hdf5": str(file)}
             (path / "stats.json").write_text(json.dumps(stats, indent=2))
 
-        return self._load_demos(cached(self.cache_dir, "demos", config=key, build=build))
+        return self._load_demos(self._cached("demos", config=key, build=build, collective=False))
 
     def _load_demos(self, artefact):
         art = self._record(artefact)
@@ -150,12 +243,19 @@ class Builder:
         self._dataset = load_dataset(art.path / "data", self.task.obs_dim, self.task.action_dim)
         return self._dataset
 
-    def replay_buffer(self, batch_size: int | None = None, task_weights: dict[str, float] | None = None):
+    def replay_buffer(self, batch_size: int | None = None, task_weights: dict[str, float] | None = None, *,
+                      shard: bool = True):
         """Windows of the demos; multi-task: every task equally likely, or by ``task_weights`` ({task name:
-        mass}; tasks left out are never drawn)."""
+        mass}; tasks left out are never drawn). Under data parallelism (``shard``) each rank draws its share
+        of the global ``batch_size``, which the world size must divide."""
         data = self.cfg.data
+        size = int(batch_size or data.batch_size)
+        world = self.strategy.world_size if shard else 1
+        if size % world:
+            raise ValueError(f"batch size {size} is not divisible by the {world} data-parallel ranks "
+                             "(set data.batch_size / distill.batch_size / vdd.batch_size to a multiple)")
         return make_replay_buffer(self.demos(), n_obs_steps=int(data.n_obs_steps), horizon=int(data.horizon),
-                                  batch_size=int(batch_size or data.batch_size),
+                                  batch_size=size // world,
                                   group_weights=None if task_weights is None else self.task_indices(task_weights))
 
     def task_indices(self, weights: dict[str, float]) -> dict[int, float]:
@@ -188,18 +288,22 @@ class Builder:
         key = {k: container(cfg[k]) for k in ("model", "diffusion", "optim")} | {"data": data_key(cfg),
                                                                                 "seed": int(cfg.seed)}
 
-        def build(path: Path) -> None:
+        def build(path: Path, resume: Path) -> None:
             seed_everything(int(cfg.seed))
             policy = self.make_teacher()
             policy.set_normalizers(dataset["observation"], dataset["action"])
             teacher = train_diffusion_policy(policy.to(self.device), self.replay_buffer(), device=self.device,
-                                             logger=self.logger, progress=self.progress, **container(cfg.optim))
-            save_checkpoint(path / "teacher.pt", teacher, kind="diffusion_policy", config=key)
+                                             logger=self.logger, progress=self.progress,
+                                             checkpoint=self.checkpoint_spec(resume, "teacher", key),
+                                             **container(cfg.optim))
+            save_checkpoint(path / "teacher.pt", teacher, kind="diffusion_policy", config=key, task=self.task.name)
 
-        art = self._record(cached(self.cache_dir, "teacher", config=key, build=build, rebuild=retrain,
-                                  upstream={"demos": self.fingerprints["demos"]}))
+        art = self._record(self._cached("teacher", config=key, build=build, rebuild=retrain,
+                                        upstream=self.upstream("demos")))
         self.teacher_path = art.path / "teacher.pt"
-        return load_checkpoint(self.teacher_path, map_location=self.device)[0].eval()
+        teacher = load_checkpoint(self.teacher_path, map_location=self.device, expect_kind="diffusion_policy",
+                                  expect_task=self.task.name)[0].eval()
+        return self._made_by(teacher, "teacher", art)
 
     # concept encoder
     def concept_encoder(self):
@@ -218,19 +322,22 @@ class Builder:
                 raise ValueError(f"concepts.n_concepts={c.n_concepts}: the oracle of task '{self.task.name}' "
                                  f"has {encoder.n_concepts} phases")
             self.fingerprints["concepts"] = f"oracle-{self.task.name}-{encoder.n_concepts}"
-            return encoder.to(self.device)
+            self.artefacts.pop("concepts", None)
+            return self._made_by(encoder.to(self.device), "concepts", self.fingerprints["concepts"])
         if c.kind == "none":
             self.fingerprints["concepts"] = f"none-{int(c.n_concepts)}"
-            return UniformConcepts(int(c.n_concepts)).to(self.device)
+            self.artefacts.pop("concepts", None)
+            return self._made_by(UniformConcepts(int(c.n_concepts)).to(self.device), "concepts",
+                                 self.fingerprints["concepts"])
         dataset = self.demos()
         key = {"data": data_key(cfg), "concepts": container(c), "seed": int(cfg.seed)}
 
-        def build(path: Path) -> None:
+        def build(path: Path, resume: Path) -> None:
             seed_everything(int(cfg.seed))
             common = dict(n_obs_steps=int(cfg.data.n_obs_steps), n_concepts=int(c.n_concepts), steps=int(c.steps),
                           lr=float(c.lr), d_model=int(c.d_model), device=self.device, progress=self.progress,
-                          logger=self.logger)
-            buffer = self.replay_buffer()
+                          logger=self.logger, checkpoint=self.checkpoint_spec(resume, "concepts", key))
+            buffer = self.replay_buffer(shard=False)  # replicated on every rank (corde_rl.concepts.training)
             if c.kind == "autocgp":
                 encoder = train_autocgp(dataset, buffer, horizon=int(cfg.data.horizon),
                                         goal_offset=int(c.goal_offset), **common)
@@ -238,11 +345,12 @@ class Builder:
                 encoder = train_himacon(dataset, buffer, horizons=tuple(c.horizons), modalities=tuple(c.modalities),
                                         d_concept=int(c.d_concept), coherence=float(c.coherence),
                                         seed=int(cfg.seed), **common)
-            save_checkpoint(path / "encoder.pt", encoder, kind=c.kind, config=key)
+            save_checkpoint(path / "encoder.pt", encoder, kind=c.kind, config=key, task=self.task.name)
 
-        art = self._record(cached(self.cache_dir, "concepts", config=key, build=build,
-                                  upstream={"demos": self.fingerprints["demos"]}))
-        return load_checkpoint(art.path / "encoder.pt", map_location=self.device)[0].eval().requires_grad_(False)
+        art = self._record(self._cached("concepts", config=key, build=build, upstream=self.upstream("demos")))
+        encoder = load_checkpoint(art.path / "encoder.pt", map_location=self.device, expect_kind=c.kind,
+                                  expect_task=self.task.name)[0].eval().requires_grad_(False)
+        return self._made_by(encoder, "concepts", art)
 
     # CoRDE
     def corde_policy(self, teacher, encoder, distill=None):
@@ -290,19 +398,18 @@ class Builder:
         tasks = d.get("tasks")
         weights = None if tasks is None else {str(name): 1.0 for name in tasks}
 
-        def build(path: Path) -> None:
+        def build(path: Path, resume: Path) -> None:
             policy = self.corde_policy(teacher, encoder, d)
             self._distil_and_save(policy, teacher, d, path, key=key, steps=int(d.steps), task_weights=weights,
-                                  mapping_warmup=int(d.mapping_warmup))
+                                  mapping_warmup=int(d.mapping_warmup), resume=resume)
 
-        upstream = {"teacher": self.fingerprints["teacher"], "concepts": self.fingerprints["concepts"]}
-        art = self._record(cached(self.cache_dir, "corde", config=key, build=build, rebuild=retrain,
-                                  upstream=upstream))
+        art = self._record(self._cached("corde", config=key, build=build, rebuild=retrain,
+                                        upstream=self.upstream("teacher", "concepts")))
         self.corde_path = art.path / "corde.pt"
         return self._load_corde(self.corde_path, d)
 
     def _distil_and_save(self, policy, teacher, d, path: Path, *, key: dict, steps: int, task_weights,
-                         mapping_warmup: int, frozen_experts: int = 0) -> None:
+                         mapping_warmup: int, resume: Path, frozen_experts: int = 0) -> None:
         """Trains ``policy`` with the losses, P_CE hook and optimiser settings of ``d`` (timed into
         ``training.json``), then writes ``corde.pt``."""
         from corde_rl.modules.mapping_step import MappingUpdate
@@ -317,13 +424,14 @@ class Builder:
                         buffer=self.replay_buffer(int(d.batch_size), task_weights), steps=steps,
                         lr_experts=float(d.lr_experts), lr_router=float(d.lr_router), cosine_lr=bool(d.cosine_lr),
                         hooks=[hook], logger=self.logger, device=self.device, progress=self.progress,
-                        frozen_experts=frozen_experts)
-        save_checkpoint(path / "corde.pt", policy, kind="corde", config=key, extra={"eval": self.corde_sampling()})
+                        frozen_experts=frozen_experts, checkpoint=self.checkpoint_spec(resume, "corde", key))
+        save_checkpoint(path / "corde.pt", policy, kind="corde", config=key, extra={"eval": self.corde_sampling()},
+                        task=self.task.name)
 
     def _load_corde(self, path: Path, d):
         from corde_rl.policies.corde import CoRDEPolicy
 
-        saved = load_checkpoint(path, map_location=self.device)[0]
+        saved = load_checkpoint(path, map_location=self.device, expect_kind="corde", expect_task=self.task.name)[0]
         return CoRDEPolicy(teacher=saved.teacher, experts=saved.experts, concept_prior=saved.concept_prior,
                            router=saved.router, beta=float(d.beta), top_k=int(d.top_k),  # this run's, checked
                            merged=int(d.top_k) == 1).eval()
@@ -352,16 +460,16 @@ class Builder:
                                                            "data_weight", "loss_weighting", "router_target",
                                                            "mapping_alpha", "mapping_eta")}
 
-        def build(path: Path) -> None:
+        def build(path: Path, resume: Path) -> None:
             seed_everything(seed)
             policy = add_experts(base, int(inc.new_experts), new_mass=inc.get("new_mass"), new_peak=float(inc.new_peak),
                                  generator=torch.Generator().manual_seed(seed)).to(self.device).train()
             self._distil_and_save(policy, teacher, d, path, key=key, steps=steps, task_weights=weights,
-                                  mapping_warmup=int(inc.mapping_warmup), frozen_experts=base.experts.n_experts)
+                                  mapping_warmup=int(inc.mapping_warmup), frozen_experts=base.experts.n_experts,
+                                  resume=resume)
 
-        upstream = {"teacher": self.fingerprints["teacher"], "concepts": self.fingerprints["concepts"],
-                    "base": base_fingerprint}
-        art = cached(self.cache_dir, "corde", config=key, build=build, rebuild=retrain, upstream=upstream)
+        upstream = self.upstream("teacher", "concepts") | {"base": base_fingerprint}
+        art = self._cached("corde", config=key, build=build, rebuild=retrain, upstream=upstream)
         return art, self._load_corde(art.path / "corde.pt", d)
 
     def corde_sampling(self) -> dict:
@@ -383,19 +491,20 @@ class Builder:
         key = {k: x for k, x in container(v).items() if k not in ("gate", "seed")} | {"seed": distill_seed(self.cfg, "vdd")}
         backbone = str(v.get("backbone", "own"))  # absent from vdd/default.yaml: its artefacts keep their keys
 
-        def build(path: Path) -> None:
+        def build(path: Path, resume: Path) -> None:
             seed_everything(key["seed"])
             policy = VDDPolicy.from_teacher(teacher, str(v.gate), backbone, **container(v.net)).to(self.device)
             train_vdd(policy, teacher, buffer=self.replay_buffer(int(v.batch_size)), steps=int(v.steps), lr=float(v.lr),
                       lr_gate=float(v.lr_gate), expert_steps=int(v.expert_steps), t_range=tuple(v.t_range),
                       n_samples=int(v.n_samples), cosine_lr=bool(v.cosine_lr), logger=self.logger,
-                      device=self.device, progress=self.progress)
-            save_checkpoint(path / "vdd.pt", policy, kind="vdd", config=key)
+                      device=self.device, progress=self.progress, checkpoint=self.checkpoint_spec(resume, "vdd", key))
+            save_checkpoint(path / "vdd.pt", policy, kind="vdd", config=key, task=self.task.name)
 
-        art = self._record(cached(self.cache_dir, "vdd", config=key, build=build, rebuild=retrain,
-                                  upstream={"teacher": self.fingerprints["teacher"]}))
+        art = self._record(self._cached("vdd", config=key, build=build, rebuild=retrain,
+                                        upstream=self.upstream("teacher")))
         self.vdd_path = art.path / "vdd.pt"
-        policy = load_checkpoint(self.vdd_path, map_location=self.device)[0]
+        policy = load_checkpoint(self.vdd_path, map_location=self.device, expect_kind="vdd",
+                                 expect_task=self.task.name)[0]
         policy.gate = str(v.gate)
         return policy.eval()
 

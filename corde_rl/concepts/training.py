@@ -1,15 +1,30 @@
 """Training a concept encoder on the demonstrations alone (no labels), then freezing it."""
 import torch
-from tqdm.auto import tqdm
 
 from corde_rl.concepts.autocgp import AutoCGPEncoder, AutoCGPLoss
 from corde_rl.concepts.himacon import HiMaConEncoder, HiMaConLoss
-from corde_rl.utils.logging import log_metrics
+from corde_rl.utils import distributed
 
 
-def log_parts(logger, parts: dict, *, step: int, steps: int, log_every: int) -> None:
-    if logger is not None and (step % log_every == 0 or step == steps - 1):
-        log_metrics(logger, {f"concepts/{k}": float(v.detach()) for k, v in parts.items()}, step)
+def run_concept_loop(name: str, loss, parts_of, *, steps: int, lr: float, logger, log_every: int, progress: bool,
+                     checkpoint) -> None:
+    """``parts_of(batch_step)`` -> the loss's named parts; their sum trained by Adam on the training loop.
+
+    Replicated under data parallelism: the encoders' codebook EMA and usage / repulsion terms are
+    statistics of the whole batch, so every rank trains the same encoder on the same full batches."""
+    from corde_rl.training.loop import OptimSpec, TrainingLoop
+
+    params = [p for p in loss.parameters() if p.requires_grad]
+    loop = TrainingLoop(name, steps=steps, modules={"loss": loss}, optimizers={"main": OptimSpec(params, lr=lr)},
+                        logger=logger, log_every=log_every, checkpoint=checkpoint, progress=progress)
+
+    def update(step: int) -> dict:
+        parts = parts_of(step)
+        loop.step("main", sum(parts.values()))
+        return {k: v.detach() for k, v in parts.items()}
+
+    with distributed.replicated():
+        loop.run(update)
 
 
 def shifted_index(dataset, offset: int) -> torch.Tensor:
@@ -38,7 +53,7 @@ def future_histories(dataset, n_obs_steps: int, offset: int) -> torch.Tensor:
 
 def train_autocgp(dataset, buffer, *, n_obs_steps: int, horizon: int, n_concepts: int, steps: int,
                   goal_offset: int = 20, lr: float = 1e-3, d_model: int = 64, device="cpu",
-                  progress: bool = True, logger=None, log_every: int = 100) -> AutoCGPEncoder:
+                  progress: bool = True, logger=None, log_every: int = 100, checkpoint=None) -> AutoCGPEncoder:
     obs_dim, action_dim = dataset["observation"].shape[-1], dataset["action"].shape[-1]
     encoder = AutoCGPEncoder(obs_dim=obs_dim, n_obs_steps=n_obs_steps, n_concepts=n_concepts,
                              d_model=d_model).to(device)
@@ -47,24 +62,22 @@ def train_autocgp(dataset, buffer, *, n_obs_steps: int, horizon: int, n_concepts
     action_low = dataset["action"].min(0).values.to(device)
     action_high = dataset["action"].max(0).values.to(device)
     goals = goal_states(dataset, goal_offset).to(device)
-    params = [p for p in loss.parameters() if p.requires_grad]
-    optimizer = torch.optim.Adam(params, lr)
-    for step in tqdm(range(steps), desc="concepts", disable=not progress, mininterval=2.0):
+
+    def parts_of(step: int) -> dict:
         batch = buffer.sample().to(device)
         anchor = batch["index"][:, n_obs_steps - 1]
         action_norm = 2 * (batch["action"] - action_low) / (action_high - action_low).clamp_min(1e-6) - 1
-        parts = loss(batch["observation"], action_norm, goals[anchor])
-        optimizer.zero_grad(set_to_none=True)
-        sum(parts.values()).backward()
-        optimizer.step()
-        log_parts(logger, parts, step=step, steps=steps, log_every=log_every)
+        return loss(batch["observation"], action_norm, goals[anchor])
+
+    run_concept_loop("concepts", loss, parts_of, steps=steps, lr=lr, logger=logger, log_every=log_every,
+                     progress=progress, checkpoint=checkpoint)
     return encoder.eval().requires_grad_(False)
 
 
 def train_himacon(dataset, buffer, *, n_obs_steps: int, n_concepts: int, steps: int, horizons=(5, 10, 20),
                   modalities=((0, 2), (2, 4)), lr: float = 1e-3, d_model: int = 64, d_concept: int = 16,
                   coherence: float = 0.5, device="cpu", progress: bool = True, seed: int = 0, logger=None,
-                  log_every: int = 100) -> HiMaConEncoder:
+                  log_every: int = 100, checkpoint=None) -> HiMaConEncoder:
     obs_dim = dataset["observation"].shape[-1]
     encoder = HiMaConEncoder(obs_dim=obs_dim, n_obs_steps=n_obs_steps, n_concepts=n_concepts, d_model=d_model,
                              d_concept=d_concept).to(device)
@@ -72,15 +85,14 @@ def train_himacon(dataset, buffer, *, n_obs_steps: int, n_concepts: int, steps: 
     loss = HiMaConLoss(encoder, obs_dim=obs_dim, modalities=tuple(map(tuple, modalities)), horizons=tuple(horizons),
                        coherence=coherence).to(device)
     futures = [future_histories(dataset, n_obs_steps, h).to(device) for h in horizons]
-    optimizer = torch.optim.Adam(loss.parameters(), lr)
-    for step in tqdm(range(steps), desc="concepts", disable=not progress, mininterval=2.0):
+
+    def parts_of(step: int) -> dict:
         batch = buffer.sample().to(device)
         anchor = batch["index"][:, n_obs_steps - 1]
-        parts = loss(batch["observation"], [f[anchor] for f in futures])
-        optimizer.zero_grad(set_to_none=True)
-        sum(parts.values()).backward()
-        optimizer.step()
-        log_parts(logger, parts, step=step, steps=steps, log_every=log_every)
+        return loss(batch["observation"], [f[anchor] for f in futures])
+
+    run_concept_loop("concepts", loss, parts_of, steps=steps, lr=lr, logger=logger, log_every=log_every,
+                     progress=progress, checkpoint=checkpoint)
     encoder.eval().requires_grad_(False)
     history = future_histories(dataset, n_obs_steps, 0).to(device)
     with torch.no_grad():

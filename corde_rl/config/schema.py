@@ -52,9 +52,13 @@ class RunConfig(Config):
     device: str = "auto"
     cache_dir: str = "cache"
     progress: bool = True
+    resume: bool = False  # continue a killed build from its training checkpoint
+    checkpoint_every: int = 500  # training steps between checkpoints (0: none)
+    reuse_stale: bool = False  # reuse a cached artefact built by other code (flagged in every report)
 
     def check(self) -> None:
         at_least(self, "seed", low=0)
+        at_least(self, "checkpoint_every", low=0)
         need(self, "device", is_device(self.device), "must be auto or a torch device (cpu, cuda, cuda:1, mps, ...)")
         need(self, "cache_dir", bool(self.cache_dir), "must be a non-empty path")
 

@@ -12,6 +12,8 @@ from torchrl.data import LazyMemmapStorage, TensorDictReplayBuffer
 from torchrl.data.replay_buffers.samplers import Sampler
 from torchrl.envs import Transform
 
+from corde_rl.utils.distributed import randint_rows, shard_rows
+
 
 class EpisodeWindowSampler(Sampler):
     """Samples anchor steps (uniformly, or by per-step ``weights``) and returns [B, n_obs_steps + horizon - 1] indices."""
@@ -43,11 +45,12 @@ class EpisodeWindowSampler(Sampler):
     def sample(self, storage, batch_size: int):
         first, last = self._episode_bounds(storage)
         if self.weights is None:
-            anchor = torch.randint(len(first), (batch_size,), generator=self.generator)
+            anchor = randint_rows(0, len(first), batch_size, generator=self.generator)
         elif len(self.weights) != len(first):
             raise ValueError(f"the sampler has {len(self.weights)} step weights for {len(first)} stored steps")
         else:
-            anchor = torch.multinomial(self.weights, batch_size, replacement=True, generator=self.generator)
+            anchor = shard_rows(lambda n: torch.multinomial(self.weights, n, replacement=True, generator=self.generator),
+                                batch_size)
         offsets = torch.arange(-(self.n_obs_steps - 1), self.horizon)
         index = anchor[:, None] + offsets[None]
         index = torch.maximum(torch.minimum(index, last[anchor, None]), first[anchor, None])

@@ -4,6 +4,7 @@ from torch import nn
 
 from corde_rl.diffusion import consistent_eps, ode_endpoint
 from corde_rl.modules.base import CoRDEModule
+from corde_rl.utils.distributed import rand_rows, randint_rows, randn_rows_like
 
 
 class _Normalise(nn.Module):
@@ -40,13 +41,13 @@ class _Noising(nn.Module):
         self.chain_start, self.last_step = chain_start, steps - 1
 
     def forward(self, action):
-        t = torch.randint(self.low, self.high, action.shape[:1], device=action.device)
-        noise = torch.randn_like(action)
+        t = randint_rows(self.low, self.high, action.shape[0], device=action.device)
+        noise = randn_rows_like(action)
         noisy = self.schedule.add_noise(action, noise, t)
         if self.fresh_fraction == 0:
             return (t, noise, noisy, t, noisy) if self.chain_start else (t, noise, noisy)
         # rows that start a plan from noise alone, as the sampler's fresh_start does
-        fresh = torch.rand(action.shape[:1], device=action.device) < self.fresh_fraction
+        fresh = rand_rows(action.shape[0], device=action.device) < self.fresh_fraction
         rows = fresh.reshape(-1, *([1] * (action.dim() - 1)))
         pure = lambda step: self.schedule.add_noise(torch.zeros_like(action), noise, step)  # noqa: E731
         t = torch.where(fresh, torch.full_like(t, self.fresh_step), t)

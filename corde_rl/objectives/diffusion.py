@@ -7,6 +7,7 @@ from tensordict.nn import dispatch
 from torchrl.objectives import LossModule
 
 from corde_rl.policies.diffusion import DiffusionPolicy
+from corde_rl.utils.distributed import randint_rows, randn_rows_like
 
 
 class DiffusionLoss(LossModule):
@@ -56,8 +57,8 @@ class DiffusionLoss(LossModule):
                              f"expected [B, {policy.horizon}, {policy.action_dim}]")
         obs = policy.obs_normalizer.normalize(obs)
         x0 = policy.action_normalizer.normalize(action)
-        noise = torch.randn_like(x0)
-        t = policy.schedule.sample_timesteps(x0.shape[:1], device=x0.device)
+        noise = randn_rows_like(x0)  # this rank's rows of the global batch's draws (one process: all)
+        t = randint_rows(0, policy.schedule.num_steps, x0.shape[0], device=x0.device)
         pred = policy(policy.schedule.add_noise(x0, noise, t), obs, t)
         target = noise if policy.prediction_type == "epsilon" else x0
         err = (pred - target).pow(2).mean(-1)

@@ -19,6 +19,7 @@ from tensordict.nn import dispatch
 from torchrl.objectives import LossModule
 
 from corde_rl.diffusion.samplers import consistent_eps
+from corde_rl.utils.distributed import randint_rows, randn_rows
 
 
 def gaussian_log_prob(x: torch.Tensor, mean: torch.Tensor, std: torch.Tensor) -> torch.Tensor:
@@ -65,7 +66,7 @@ class VDDLoss(LossModule):
     @torch.no_grad()
     def teacher_score(self, action: torch.Tensor, obs_norm: torch.Tensor) -> torch.Tensor:
         """score_T at clean samples [N, H, A] (one random small level each)."""
-        t = torch.randint(self.low, self.high, action.shape[:1], device=action.device)
+        t = randint_rows(self.low, self.high, action.shape[0], device=action.device)
         ab = self.teacher.schedule.alpha_bar(t).reshape(-1, 1, 1)
         x_t = ab.sqrt() * action
         out = self.teacher.denoiser(x_t, obs_norm, t)
@@ -75,7 +76,7 @@ class VDDLoss(LossModule):
     def expert_loss(self, obs_norm, mean, std, log_gate) -> torch.Tensor:
         b, k = mean.shape[:2]
         s = self.n_samples
-        xi = torch.randn(b, k, s, *mean.shape[2:], device=mean.device, dtype=mean.dtype)
+        xi = randn_rows((b, k, s, *mean.shape[2:]), device=mean.device, dtype=mean.dtype)
         action = mean.unsqueeze(2) + std.unsqueeze(2) * xi  # [B, K, S, H, A]
         obs = obs_norm.unsqueeze(1).expand(b, k * s, *obs_norm.shape[1:]).reshape(b * k * s, *obs_norm.shape[1:])
         score = self.teacher_score(action.detach().reshape(b * k * s, *mean.shape[2:]), obs).reshape(action.shape)

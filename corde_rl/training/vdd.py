@@ -1,13 +1,12 @@
-"""VDD's training loop: per iteration ``expert_steps`` expert updates, then one gate update."""
+"""VDD's objective on the training loop: per iteration ``expert_steps`` expert updates, then one gate update."""
 import torch
 from tensordict.nn import TensorDictSequential
-from tqdm.auto import tqdm
 
 from corde_rl.metrics.routing import routing_diagnostics
 from corde_rl.modules.diffusion_steps import PolicyInputs
 from corde_rl.objectives.vdd import VDDLoss, vdd_responsibilities
 from corde_rl.policies.vdd import VDDHead, VDDPolicy
-from corde_rl.utils.logging import log_metrics
+from corde_rl.training.loop import CheckpointSpec, OptimSpec, TrainingLoop
 
 
 def vdd_pipeline(teacher, policy: VDDPolicy) -> TensorDictSequential:
@@ -24,33 +23,33 @@ def vdd_diagnostics(td) -> dict:
 
 def train_vdd(policy: VDDPolicy, teacher, *, buffer, steps: int, lr: float = 1e-3, lr_gate: float = 1e-3,
               expert_steps: int = 2, t_range=(1, 9), n_samples: int = 2, cosine_lr: bool = True, logger=None,
-              log_every: int = 100, device="cpu", progress: bool = True) -> dict:
+              log_every: int = 100, device="cpu", progress: bool = True,
+              checkpoint: CheckpointSpec | None = None) -> dict:
     """Trains ``policy.net`` in place for ``steps`` iterations; returns the last diagnostics."""
     pipeline = vdd_pipeline(teacher, policy)
     loss = VDDLoss(teacher, tuple(t_range), n_samples)
-    expert_opt = torch.optim.Adam(policy.net.expert_parameters(), lr=lr)
-    gate_opt = torch.optim.Adam(policy.net.gate_parameters(), lr=lr_gate)
-    schedulers = [torch.optim.lr_scheduler.CosineAnnealingLR(o, max(steps, 1)) for o in (expert_opt, gate_opt)]
+    schedule = "cosine" if cosine_lr else "constant"
+    loop = TrainingLoop("vdd", steps=steps, modules={"net": policy.net},
+                        optimizers={"expert": OptimSpec(policy.net.expert_parameters(), lr=lr, schedule=schedule),
+                                    "gate": OptimSpec(policy.net.gate_parameters(), lr=lr_gate, schedule=schedule)},
+                        logger=logger, log_every=log_every, checkpoint=checkpoint, progress=progress)
     diagnostics = {}
-    bar = tqdm(range(steps), desc="vdd", disable=not progress, mininterval=2.0)
-    for step in bar:
+
+    def update(step: int) -> dict:
         for _ in range(expert_steps):
             td = pipeline(buffer.sample().to(device))
             loss_expert = loss.expert_loss(td["obs_norm"], td["vdd_mean"], td["vdd_std"], td["vdd_log_gate"])
-            expert_opt.zero_grad(set_to_none=True)
-            loss_expert.backward()
-            expert_opt.step()
+            loop.step("expert", loss_expert)
         td = pipeline(buffer.sample().to(device))
         loss_gate = loss.gate_loss(td["action_norm"], td["vdd_mean"], td["vdd_std"], td["vdd_log_gate"])
-        gate_opt.zero_grad(set_to_none=True)
-        loss_gate.backward()
-        gate_opt.step()
-        for scheduler in schedulers if cosine_lr else ():
-            scheduler.step()
-        if step % log_every == 0 or step == steps - 1:
+        loop.step("gate", loss_gate)
+        scalars = {"loss_expert": loss_expert.detach(), "loss_gate": loss_gate.detach()}
+        if loop.is_log_step(step):
             with torch.no_grad():
-                diagnostics = vdd_diagnostics(td) | {"loss_expert": loss_expert.item(), "loss_gate": loss_gate.item()}
-            bar.set_postfix(expert=f"{diagnostics['loss_expert']:.3g}", ppl=f"{diagnostics['ppl']:.2f}")
-            if logger is not None:
-                log_metrics(logger, {f"train/{k}": v for k, v in diagnostics.items()}, step)
+                diagnostics.clear()
+                diagnostics.update(vdd_diagnostics(td) | {k: float(v) for k, v in scalars.items()})
+            scalars |= {k: v for k, v in diagnostics.items() if not isinstance(v, list)}
+        return scalars
+
+    loop.run(update)
     return diagnostics

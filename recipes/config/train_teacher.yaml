@@ -14,6 +14,9 @@ seed: 0
 device: auto          # auto: cuda when available, else cpu
 cache_dir: cache      # demos and teachers, keyed by a hash of their config
 progress: true
+resume: false         # true: a killed build continues from its last training checkpoint (bit-identical)
+checkpoint_every: 500 # training steps between checkpoints in cache/<kind>/<fingerprint>.resume (0: none)
+reuse_stale: false    # true: reuse an artefact built by other code (same config), flagged in every report
 retrain: false        # the teacher is cached by a hash of data/model/diffusion/optim/seed; true trains anyway
 
 hydra:

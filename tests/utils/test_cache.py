@@ -5,8 +5,13 @@ from corde_rl.utils import cache
 from corde_rl.utils.cache import cached, fingerprint_of
 
 
+def entries(kind_dir):
+    """The kind's directories and files but its lock files (which stay, empty, by design)."""
+    return sorted(p.name for p in kind_dir.iterdir() if not p.name.endswith(".lock"))
+
+
 def writer(text, calls):
-    def build(path):
+    def build(path, resume=None):
         calls.append(path)
         (path / "out.txt").write_text(text)
     return build
@@ -34,17 +39,17 @@ def test_fingerprint_covers_config_upstream_and_code_version(tmp_path, monkeypat
 def test_a_failed_rebuild_keeps_the_finished_artefact_and_leaves_no_partial_directory(tmp_path):
     good = cached(tmp_path, "vdd", config={}, build=writer("good", []))
 
-    def broken(path):
+    def broken(path, resume=None):
         (path / "out.txt").write_text("half")
         raise RuntimeError("interrupted")
 
     with pytest.raises(RuntimeError, match="interrupted"):
         cached(tmp_path, "vdd", config={}, build=broken, rebuild=True)
     assert (good.path / "out.txt").read_text() == "good"
-    assert sorted(p.name for p in (tmp_path / "vdd").iterdir()) == [good.fingerprint]
+    assert entries(tmp_path / "vdd") == [good.fingerprint]
     with pytest.raises(RuntimeError):
         cached(tmp_path, "vdd", config={"other": 1}, build=broken)  # nothing finished: nothing appears
-    assert sorted(p.name for p in (tmp_path / "vdd").iterdir()) == [good.fingerprint]
+    assert entries(tmp_path / "vdd") == [good.fingerprint]
 
 
 def test_a_killed_builders_directory_is_cleared_and_a_live_ones_kept(tmp_path):

@@ -1,0 +1,99 @@
+"""The code identity of an artefact: a hash of the source files that build it and of the package versions.
+
+``source_hash(roots)`` follows the static imports (``import x`` / ``from x import y``, also those inside
+functions) of the root modules through the project's own packages (``corde_rl``, ``corde_envs``) and
+hashes the contents of every file reached. A package's ``__init__`` counts only when it is imported
+itself (``from corde_rl.diffusion import ...``), not as the parent of a submodule, so an artefact does
+not depend on every sibling a package re-exports. ``shallow`` roots count with their own text only
+(the builders, whose imports reach evaluation and reports).
+"""
+from __future__ import annotations
+
+import ast
+import functools
+import hashlib
+import importlib.metadata
+import importlib.util
+from pathlib import Path
+
+PROJECT_PACKAGES = ("corde_rl", "corde_envs")
+VERSIONED = ("torch", "torchrl", "tensordict", "numpy", "mujoco")
+SIMULATORS = ("metaworld", "robosuite", "libero")  # versions recorded when the reached code imports them
+
+
+@functools.lru_cache(maxsize=None)
+def module_file(name: str) -> Path | None:
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        return None
+    if spec is None or not spec.origin or not spec.origin.endswith(".py"):
+        return None
+    return Path(spec.origin)
+
+
+def _imports(path: Path, module: str) -> tuple[set[str], set[str]]:
+    """(project modules, external top-level packages) that ``path`` imports."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    project, external = set(), set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = package.split(".")
+                base = ".".join(parts[:len(parts) - node.level + 1] + ([base] if base else []))
+            names = [base] + [f"{base}.{a.name}" for a in node.names]  # a name may be a submodule
+        else:
+            continue
+        for name in names:
+            top = name.split(".")[0]
+            if top in PROJECT_PACKAGES:
+                if module_file(name) is not None:
+                    project.add(name)
+            elif top:
+                external.add(top)
+    return project, external
+
+
+@functools.lru_cache(maxsize=None)
+def closure(roots: tuple[str, ...]) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(every project module the roots reach, sorted; the external packages they import, sorted)."""
+    seen, external, todo = set(), set(), list(roots)
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        path = module_file(name)
+        if path is None:
+            raise ValueError(f"source_hash: no Python source for module '{name}'")
+        seen.add(name)
+        project, ext = _imports(path, name)
+        external |= ext
+        todo.extend(project - seen)
+    return tuple(sorted(seen)), tuple(sorted(external))
+
+
+def package_versions(external=()) -> dict[str, str]:
+    names = list(VERSIONED) + [s for s in SIMULATORS if s in set(external)]
+    out = {}
+    for name in names:
+        try:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            out[name] = "absent"
+    return out
+
+
+def code_identity(roots, shallow=()) -> dict:
+    """{"source": hash of the files reached, "files": how many, "versions": {package: version}}."""
+    modules, external = closure(tuple(sorted(roots)))
+    digest = hashlib.sha256()
+    files = sorted({module_file(m) for m in modules} | {module_file(m) for m in shallow})
+    root = Path(module_file("corde_rl")).parent.parent
+    for path in files:
+        rel = path.relative_to(root) if path.is_relative_to(root) else path.name
+        digest.update(str(rel).encode() + b"\0" + path.read_bytes() + b"\0")
+    return {"source": digest.hexdigest()[:12], "files": len(files), "versions": package_versions(external)}

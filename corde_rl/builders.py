@@ -154,6 +154,19 @@ class Builder:
         self.resume = bool(cfg.get("resume", False))
         self.checkpoint_every = int(cfg.get("checkpoint_every", 0) or 0)
         self.reuse_stale = bool(cfg.get("reuse_stale", False))
+        self.check_task_names()
+
+    def check_task_names(self) -> None:
+        """Sub-task names in the config (``distill.tasks``, ``incremental.new_tasks``) exist in the task:
+        checked before anything is built."""
+        for group, key in (("distill", "tasks"), ("incremental", "new_tasks")):
+            node = self.cfg.get(group)
+            names = None if node is None else node.get(key)
+            if names is not None:
+                try:
+                    self.task_indices({str(n): 1.0 for n in names})
+                except ValueError as err:
+                    raise ValueError(f"{group}.{key}: {err}") from None
 
     def _own(self, module, kind: str):
         """A module passed back in must be one this builder made: its artefact keys what is built on it (the

@@ -27,6 +27,7 @@ from corde_rl.nets.lora_experts import LoRAExperts
 from corde_rl.utils.cache import config_hash
 from corde_rl.utils.checkpoint import load_checkpoint
 from corde_rl.utils.timing import median_ms
+from corde_rl.utils.run_record import write_metrics
 
 PARTS = ("table", "latency", "experts")
 ROOT = Path(__file__).resolve().parents[1]
@@ -93,7 +94,8 @@ def table_part(cfg: DictConfig, device) -> dict:
 
 def load_teacher(cfg: DictConfig, device):
     if cfg.checkpoint:
-        policy, _ = load_checkpoint(cfg.checkpoint, map_location=device)
+        policy, _ = load_checkpoint(cfg.checkpoint, map_location=device, expect_kind="diffusion_policy",
+                                    expect_task=make_task(cfg).name)
     else:
         policy = Builder(cfg, device=device).make_teacher().to(device)
     return policy.eval()
@@ -103,7 +105,9 @@ def time_policy(name: str, policy, cfg: DictConfig, device, nfes, eval_cfg, samp
     """Latency of one chunk per NFE and batch size (+ success / entropy per NFE) for one policy."""
     metrics, rows = {}, []
     for nfe in nfes:
-        row = {"nfe": int(nfe)}
+        run = fresh_plan_nfe(policy, int(nfe), sample_kwargs.get("fresh_start"))  # what a plan really takes
+        row = {"nfe": int(nfe), "nfe_run": run}
+        nfe = run
         for batch in cfg.latency.batch_sizes:
             obs = torch.randn(int(batch), policy.n_obs_steps, policy.obs_dim, device=device)
             ms = statistics.median(median_ms(lambda: policy.sample_chunk(obs, nfe=int(nfe), **sample_kwargs),
@@ -163,7 +167,8 @@ def latency_part(cfg: DictConfig, device) -> dict:
         metrics |= step_costs("teacher", policy, teacher_scheme, cfg, device)
     tables = {"teacher": rows}
     if cfg.corde_checkpoint:  # timed in this same process, so the ratios below compare like with like
-        corde, payload = load_checkpoint(cfg.corde_checkpoint, map_location=device)
+        corde, payload = load_checkpoint(cfg.corde_checkpoint, map_location=device, expect_kind="corde",
+                                         expect_task=make_task(cfg).name)
         own = {k: v for k, v in payload.get("extra", {}).get("eval", {}).items() if v is not None}  # null: eval/*
         corde_eval = OmegaConf.merge(cfg.eval, own)
         timed, tables["corde"] = time_policy("corde", corde.eval(), cfg, device, cfg.latency.corde_nfes, corde_eval,
@@ -187,7 +192,8 @@ def latency_part(cfg: DictConfig, device) -> dict:
             metrics[f"teacher_nfe64_over_corde_nfe1_b{b}"] = (metrics.get(f"latency_ms_teacher_nfe64_b{b}", float("nan"))
                                                               / metrics[f"latency_ms_corde_nfe1_b{b}"])
     if cfg.vdd_checkpoint:
-        vdd, _ = load_checkpoint(cfg.vdd_checkpoint, map_location=device)
+        vdd, _ = load_checkpoint(cfg.vdd_checkpoint, map_location=device, expect_kind="vdd",
+                                 expect_task=make_task(cfg).name)
         vdd_eval = OmegaConf.merge(cfg.eval, {"warm_start": None, "nfe": 1})
         timed, tables["vdd"] = time_policy("vdd", vdd.eval(), cfg, device, [1], vdd_eval, {})
         metrics |= timed | {"latency_ms_vdd": timed["latency_ms_vdd_nfe1"]}
@@ -259,7 +265,7 @@ def main(cfg: DictConfig) -> dict:
     run_dir, device, _ = start_run(cfg, "benchmark")
     part = {"table": table_part, "latency": latency_part, "experts": experts_part}[cfg.part]
     metrics = part(cfg, device)
-    (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    metrics = write_metrics(run_dir, metrics)
     print(f"run directory: {run_dir}")
     return metrics
 

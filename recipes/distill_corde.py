@@ -3,7 +3,6 @@
 Demos -> teacher -> concept encoder -> CoRDE (each cached by its fingerprint) -> CoRDE and the
 teacher evaluated on the same seeds; corde.pt, metrics.json and the routing pictures in the run dir.
 """
-import json
 
 import hydra
 import numpy as np
@@ -21,6 +20,7 @@ from corde_rl.metrics.routing import mapping_information, routing_diagnostics
 from corde_rl.utils import seed_everything
 from corde_rl.utils.checkpoint import copy_checkpoint
 from corde_rl.utils.timing import median_ms
+from corde_rl.utils.run_record import write_metrics
 
 
 def count(params) -> int:
@@ -46,6 +46,8 @@ def main(cfg: DictConfig) -> dict:
     teacher = b.teacher(retrain=bool(cfg.retrain))
     encoder = b.concept_encoder()
     policy = b.corde(teacher, encoder, retrain=bool(cfg.retrain_corde))
+    if not b.strategy.is_main:  # data parallel: the other ranks trained; rank 0 evaluates and reports
+        return {}
     sampling = b.corde_sampling()
     copy_checkpoint(b.corde_path, run_dir / "corde.pt", {"eval": sampling})  # this run's sampling
     seed_everything(int(cfg.seed))  # the diagnostics' batch: the same whether the artefacts were built or reused
@@ -83,7 +85,7 @@ def main(cfg: DictConfig) -> dict:
     metrics["experts_over_trunk"] = metrics["params_experts"] / metrics["params_trunk"]
     metrics["params_trainable"] = metrics["params_experts"] + metrics["params_router"]
     metrics["params_total"] = metrics["params_trainable"] + metrics["params_trunk"] + count(encoder.parameters())
-    (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    metrics = write_metrics(run_dir, metrics, b)
     print(f"{'':10s}{'success':>18s}{'task entropy':>18s}")
     for name, m in (("teacher", teacher_summary), (method, summary)):
         if m:

@@ -7,7 +7,6 @@ K + K' experts on every task: distill_corde's model). All three evaluated on eve
 holds old-task success before and after the growth (forgetting), new-task success against retraining
 all, the parameters each route adds and its training time.
 """
-import json
 
 import hydra
 import numpy as np
@@ -16,6 +15,7 @@ from omegaconf import DictConfig, OmegaConf
 from corde_rl.builders import Builder, growth_steps, start_run
 from corde_rl.utils.checkpoint import copy_checkpoint
 from corde_rl.utils.timing import training_record
+from corde_rl.utils.run_record import write_metrics
 
 
 def task_means(summary: dict, old: list[str], new: list[str]) -> dict:
@@ -65,6 +65,8 @@ def main(cfg: DictConfig) -> dict:
         full_cfg = OmegaConf.merge(cfg.distill, {"n_experts": int(inc.base_experts) + int(inc.new_experts)})
         full = b.corde(teacher, encoder, retrain=retrain, distill=full_cfg)
         routes["retrain_all"] = {"path": b.corde_path, "fingerprint": b.fingerprints["corde"], "policy": full}
+    if not b.strategy.is_main:  # data parallel: the other ranks trained; rank 0 evaluates and reports
+        return {}
     sampling = b.eval_sampling(b.corde_sampling())
     k = int(inc.base_experts)
     metrics = {"method": "incremental", "task": b.task.name, "seed": cfg.seed, "old_tasks": old, "new_tasks": new,
@@ -87,7 +89,7 @@ def main(cfg: DictConfig) -> dict:
         metrics["time_over_retrain_all"] = seconds[0] / seconds[1] if None not in seconds else None
         metrics["steps_over_retrain_all"] = growth_steps(cfg) / int(cfg.distill.steps)
     metrics["success_rate"] = metrics["incremental"]["success_rate"]
-    (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    metrics = write_metrics(run_dir, metrics, b)
     print(f"{'route':14s}{'experts':>8s}{'old tasks':>11s}{'new tasks':>11s}{'all':>8s}{'train s':>9s}")
     for name in routes:
         m = metrics[name]

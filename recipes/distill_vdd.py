@@ -1,5 +1,4 @@
 """VDD baseline: `python recipes/distill_vdd.py` (budget=smoke: under a minute; task=reach for the toy task)."""
-import json
 import shutil
 
 import hydra
@@ -11,6 +10,7 @@ from corde_rl.evaluation.pictures import save_rollout_artefacts
 from corde_rl.evaluation.rollout_routing import rollout_report
 from corde_rl.training.vdd import vdd_diagnostics, vdd_pipeline
 from corde_rl.utils.timing import median_ms
+from corde_rl.utils.run_record import write_metrics
 
 
 @hydra.main(config_path="config", config_name="distill_vdd", version_base="1.3")
@@ -20,6 +20,8 @@ def main(cfg: DictConfig) -> dict:
     dataset = b.demos()
     teacher = b.teacher(retrain=bool(cfg.retrain))
     policy = b.vdd(teacher, retrain=bool(cfg.retrain_vdd))
+    if not b.strategy.is_main:  # data parallel: the other ranks trained; rank 0 evaluates and reports
+        return {}
     shutil.copy2(b.vdd_path, run_dir / "vdd.pt")
 
     with torch.no_grad():
@@ -38,7 +40,7 @@ def main(cfg: DictConfig) -> dict:
         "usage_min": routing["usage_min"], "params_trainable": policy.params_trainable, "params_total": params,
         "latency_ms": median_ms(lambda: policy.sample_chunk(obs), 20, 3, device), "fingerprints": b.fingerprints,
         "rollout_routing": rollout, "per_seed": per_seed}
-    (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    metrics = write_metrics(run_dir, metrics, b)
     print(f"VDD: success {summary['success_rate']:.3f} ± {summary['success_rate_std']:.3f}, task entropy "
           f"{summary.get('task_entropy', float('nan')):.3f}; H_route {routing['h_route']:.3f}, "
           f"H_post {routing['h_post']:.3f}, PPL {routing['ppl']:.2f}; {policy.params_trainable:,} of {params:,} parameters trained")

@@ -2,7 +2,6 @@
 
 A `corde.pt` brings its own sampling (NFE 1, DDIM, fresh start 0.8); `eval.*` on the command line wins.
 """
-import json
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
@@ -12,6 +11,7 @@ from corde_rl.builders import make_task, start_run
 from corde_rl.evaluation.seeds import SAMPLING_KEYS, evaluate_over_seeds
 from corde_rl.evaluation.pictures import save_rollout_artefacts
 from corde_rl.utils.checkpoint import load_checkpoint
+from corde_rl.utils.run_record import write_metrics
 
 
 def checkpoint_sampling(eval_cfg, payload: dict) -> dict:
@@ -28,7 +28,11 @@ def checkpoint_sampling(eval_cfg, payload: dict) -> dict:
 def main(cfg: DictConfig) -> dict:
     run_dir, device, _ = start_run(cfg, "evaluate")
     task = make_task(cfg)
-    policy, payload = load_checkpoint(cfg.checkpoint, map_location=device)
+    policy, payload = load_checkpoint(cfg.checkpoint, map_location=device, expect_task=task.name,
+                                      expect_kind=("diffusion_policy", "corde", "vdd"))
+    if getattr(policy, "obs_dim", task.obs_dim) != task.obs_dim:  # a checkpoint from before tasks were recorded
+        raise ValueError(f"checkpoint {cfg.checkpoint} takes observations of size {policy.obs_dim}; task "
+                         f"'{task.name}' gives {task.obs_dim}: set task= to the task it was trained on")
     if cfg.gate is not None:
         if payload["kind"] != "vdd" or cfg.gate not in policy.GATES:
             raise ValueError(f"gate={cfg.gate}: only a VDD checkpoint takes a gate, one of ('sample', 'argmax'); "
@@ -43,7 +47,7 @@ def main(cfg: DictConfig) -> dict:
                            f"{per_seed[0]['success_rate']:.2f}", plot=bool(cfg.eval.plot))
     metrics = {"method": payload["kind"], "task": task.name, "checkpoint": str(cfg.checkpoint)} | summary | {
         "per_seed": per_seed}
-    (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    metrics = write_metrics(run_dir, metrics, task=task)
     print(f"NFE {summary['nfe']} ({summary['sampler']}): success {summary['success_rate']:.3f} ± "
           f"{summary['success_rate_std']:.3f}, task entropy {summary.get('task_entropy', float('nan')):.3f} ± "
           f"{summary.get('task_entropy_std', float('nan')):.3f}")

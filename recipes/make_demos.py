@@ -12,8 +12,9 @@ import numpy as np
 from omegaconf import DictConfig
 
 from corde_rl.builders import Builder, start_run
-from corde_rl.evaluation.demos import episode_bounds
+from corde_rl.data.dataset import episode_bounds
 from corde_rl.metrics.plots import plot_rollouts
+from corde_rl.utils.run_record import write_metrics
 
 
 @hydra.main(config_path="config", config_name="make_demos", version_base="1.3")
@@ -35,7 +36,7 @@ def main(cfg: DictConfig) -> dict:
 
         stats = stats | {"hdf5": str(write_hdf5(dataset, cfg.export_hdf5, env_args={"task": b.task.name,
                                                                                      "env": b.task.settings}))}
-    (run_dir / "metrics.json").write_text(json.dumps(stats | {"task": b.task.name}, indent=2))
+    write_metrics(run_dir, stats | {"task": b.task.name}, b)
     print(json.dumps(stats, indent=2))
     return stats
 

@@ -3,7 +3,6 @@ its agreement with the demonstrator's phases (a diagnostic only; the labels are 
 
 `python recipes/train_concepts.py concepts=himacon` (autocgp | himacon | oracle | none)
 """
-import json
 
 import hydra
 import torch
@@ -14,6 +13,7 @@ from corde_rl.concepts.training import future_histories
 from corde_rl.corde.posterior import concept_confidence, entropy
 from corde_rl.metrics.concepts import normalized_mutual_information
 from corde_rl.metrics.plots import plot_labels_on_paths
+from corde_rl.utils.run_record import write_metrics
 
 
 def concept_report(encoder, dataset, n_obs_steps: int, device) -> tuple[dict, torch.Tensor]:
@@ -38,6 +38,8 @@ def main(cfg: DictConfig) -> dict:
     b = Builder(cfg, device=device, logger=logger)
     dataset = b.demos()
     encoder = b.concept_encoder()
+    if not b.strategy.is_main:  # data parallel: the other ranks trained; rank 0 evaluates and reports
+        return {}
     metrics, labels = concept_report(encoder, dataset, int(cfg.data.n_obs_steps), device)
     metrics = {"kind": cfg.concepts.kind, "task": b.task.name, "n_concepts": int(cfg.concepts.n_concepts)} | metrics
     xy = b.task.trajectory(dataset["observation"].numpy())
@@ -45,7 +47,7 @@ def main(cfg: DictConfig) -> dict:
         plot_labels_on_paths(b.task, xy, labels=labels, n_labels=int(cfg.concepts.n_concepts),
                              path=run_dir / "concepts.png",
                              title=f"{cfg.concepts.kind}: NMI with phases {metrics.get('nmi_phase', float('nan')):.2f}")
-    (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    metrics = write_metrics(run_dir, metrics, b)
     print(f"{cfg.concepts.kind}: NMI(phase) {metrics.get('nmi_phase', float('nan')):.3f}  "
           f"NMI(mode) {metrics.get('nmi_mode', float('nan')):.3f}  confidence {metrics['confidence_mean']:.3f}  "
           f"concepts used {metrics['concepts_used']}/{metrics['n_concepts']}  "

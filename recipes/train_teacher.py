@@ -4,7 +4,6 @@
     python recipes/train_teacher.py task=reach budget=smoke
     python recipes/train_teacher.py logger=wandb hydra.run.dir=outputs/my_run
 """
-import json
 
 import hydra
 from omegaconf import DictConfig, OmegaConf
@@ -13,6 +12,7 @@ from corde_rl.builders import Builder, start_run
 from corde_rl.evaluation.pictures import save_rollout_artefacts
 from corde_rl.utils.checkpoint import save_checkpoint
 from corde_rl.utils.logging import log_metrics
+from corde_rl.utils.run_record import write_metrics
 
 
 @hydra.main(config_path="config", config_name="train_teacher", version_base="1.3")
@@ -21,6 +21,8 @@ def main(cfg: DictConfig) -> dict:
     b = Builder(cfg, device=device, logger=logger)
     b.demos()
     teacher = b.teacher(retrain=bool(cfg.retrain))
+    if not b.strategy.is_main:  # data parallel: the other ranks trained; rank 0 evaluates and reports
+        return {}
     print(f"teacher: {b.teacher_path}")
     save_checkpoint(run_dir / "teacher.pt", teacher, kind="diffusion_policy",
                     config=OmegaConf.to_container(cfg, resolve=True))
@@ -35,7 +37,7 @@ def main(cfg: DictConfig) -> dict:
         f"demo_{k}" if not k.startswith("demo_") else k: v for k, v in b.demo_stats.items() if k != "path"
     } | {"params_trunk": sum(p.numel() for p in teacher.parameters()), "fingerprints": b.fingerprints,
          "per_seed": per_seed}
-    (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    metrics = write_metrics(run_dir, metrics, b)
     log_metrics(logger, {f"eval/{k}": summary[k] for k in summary if k.endswith(("_rate", "_entropy", "_std"))},
                 int(cfg.optim.steps))
     print(f"teacher NFE {summary['nfe']} ({summary['sampler']}): success {summary['success_rate']:.3f} "

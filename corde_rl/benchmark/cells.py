@@ -68,8 +68,22 @@ def make_cells(methods: dict, seeds, common: list[str], fingerprint=None) -> lis
 
 
 def read_cell(cell: Cell, cells_dir: Path) -> dict | None:
+    """The cell's metrics, or None when it has not finished, or when its metrics.json is damaged (named on
+    stderr and moved aside, so the cell is run again and nothing is deleted)."""
     path = cell.directory(cells_dir) / "metrics.json"
-    return json.loads(path.read_text()) if path.exists() else None
+    if not path.exists():
+        return None
+    try:
+        metrics = json.loads(path.read_text())
+        if not isinstance(metrics, dict):
+            raise ValueError(f"holds a {type(metrics).__name__}, not an object")
+        return metrics
+    except ValueError as err:
+        aside = path.with_name("metrics.json.damaged")
+        path.replace(aside)
+        print(f"benchmark cell {cell.method} seed {cell.seed}: {path} is damaged ({err}); moved to {aside}, "
+              "the cell runs again", file=sys.stderr)
+        return None
 
 
 def run_cell(cell: Cell, cells_dir: Path, *, root: Path, cache_dir: Path, threads: int | None = None) -> dict:

@@ -151,7 +151,9 @@ def latency_section(latency: dict | None) -> list[str]:
             cells = " | ".join(f"{row.get(f'b{b}', float('nan')):.2f}" for b in batches)
             quality = (f"{row['success_rate']:.3f} ± {row['success_rate_std']:.3f} | "
                        f"{row['task_entropy']:.3f} ± {row['task_entropy_std']:.3f}") if "success_rate" in row else "— | —"
-            lines.append(f"| {name} | {row['nfe']} | {cells} | {quality} |")
+            run = row.get("nfe_run", row["nfe"])  # the calls a plan really took (a fresh start caps the chain)
+            nfe = f"{run}" if run == row["nfe"] else f"{run} (asked {row['nfe']}; capped by the fresh start)"
+            lines.append(f"| {name} | {nfe} | {cells} | {quality} |")
     lines.append("")
     for b in batches:
         ratio = latency.get(f"teacher_nfe64_over_corde_nfe1_b{b}")

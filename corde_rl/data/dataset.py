@@ -56,6 +56,12 @@ def _expect(cond: bool, msg: str) -> None:
         raise ValueError(f"invalid dataset: {msg}")
 
 
+def episode_bounds(episode: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(first step, one past the last step) of each contiguous episode block of a step dataset."""
+    starts = np.flatnonzero(np.r_[True, episode[1:] != episode[:-1]])
+    return starts, np.r_[starts[1:], len(episode)]
+
+
 def validate_dataset(td: TensorDict, obs_dim: int | None = None, action_dim: int | None = None) -> None:
     """Fails with the offending key, the shape found and the shape expected."""
     keys = set(td.keys())

@@ -17,8 +17,7 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
-from corde_rl.data.dataset import validate_dataset
-from corde_rl.evaluation.demos import episode_bounds
+from corde_rl.data.dataset import episode_bounds, validate_dataset
 
 DEMO = re.compile(r"^demo_(\d+)$")
 
@@ -63,7 +62,11 @@ def read_hdf5(path: str | Path, *, obs_keys: list[str] | None = None) -> TensorD
     h5py, path = _h5py(), Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no HDF5 file at {path}")
-    with h5py.File(path, "r") as f:
+    try:
+        handle = h5py.File(path, "r")
+    except OSError as err:
+        raise ValueError(f"{path} is not a readable HDF5 file ({err})") from None
+    with handle as f:
         if "data" not in f:
             raise ValueError(f"{path}: no 'data' group (robomimic layout: data/demo_<i>/obs/*, actions)")
         names = sorted((n for n in f["data"] if DEMO.match(n)), key=lambda n: int(DEMO.match(n).group(1)))
@@ -78,13 +81,12 @@ def read_hdf5(path: str | Path, *, obs_keys: list[str] | None = None) -> TensorD
             if missing or "actions" not in demo:
                 raise ValueError(f"{path}: data/{name} lacks {missing or ['actions']}; it has obs keys "
                                  f"{sorted(demo['obs'].keys())}")
-            n = len(demo["actions"])
-            obs = np.concatenate([np.asarray(demo["obs"][k]).reshape(n, -1) for k in keys], 1)
-            labels = {k: np.full(n, int(v)) for k, v in demo.attrs.items() if k != "num_samples"}
-            if "labels" in demo:
-                labels |= {k: np.asarray(demo["labels"][k]) for k in demo["labels"]}
+            try:
+                obs, actions, labels = _read_demo(demo, keys)
+            except (ValueError, TypeError, KeyError, OSError) as err:
+                raise ValueError(f"{path}: data/{name} is malformed: {err}") from None
             meta_keys = set(labels) if meta_keys is None else meta_keys & set(labels)
-            episodes.append((obs, np.asarray(demo["actions"]), labels))
+            episodes.append((obs, actions, labels))
     lengths = torch.as_tensor([len(a) for _, a, _ in episodes])
     td = TensorDict({
         "observation": torch.as_tensor(np.concatenate([o for o, _, _ in episodes]), dtype=torch.float32),
@@ -96,5 +98,26 @@ def read_hdf5(path: str | Path, *, obs_keys: list[str] | None = None) -> TensorD
         td.set("meta", TensorDict({k: torch.as_tensor(np.concatenate([lab[k] for _, _, lab in episodes]),
                                                       dtype=torch.int64) for k in sorted(meta_keys)},
                                   batch_size=td.batch_size))
-    validate_dataset(td)
+    try:
+        validate_dataset(td)
+    except ValueError as err:
+        raise ValueError(f"{path}: {err}") from None
     return td
+
+
+def _read_demo(demo, keys: list[str]) -> tuple[np.ndarray, np.ndarray, dict]:
+    """One demo group -> (observation [T, O], actions [T, A], labels), with what is wrong said plainly."""
+    actions = np.asarray(demo["actions"])
+    if actions.ndim != 2 or len(actions) == 0:
+        raise ValueError(f"'actions' has shape {list(actions.shape)}, expected [T, A] with T >= 1")
+    n = len(actions)
+    parts = []
+    for k in keys:
+        x = np.asarray(demo["obs"][k])
+        if len(x) != n:
+            raise ValueError(f"obs/{k} has {len(x)} steps, 'actions' {n}")
+        parts.append(x.reshape(n, -1))
+    labels = {k: np.full(n, int(v)) for k, v in demo.attrs.items() if k != "num_samples"}
+    if "labels" in demo:
+        labels |= {k: np.asarray(demo["labels"][k]) for k in demo["labels"]}
+    return np.concatenate(parts, 1), actions, labels

@@ -2,12 +2,8 @@
 import numpy as np
 import torch
 
+from corde_rl.data.dataset import episode_bounds
 from corde_rl.metrics.entropy import task_entropy
-
-
-def episode_bounds(episode: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    starts = np.flatnonzero(np.r_[True, episode[1:] != episode[:-1]])
-    return starts, np.r_[starts[1:], len(episode)]
 
 
 @torch.no_grad()

@@ -30,6 +30,11 @@ def actor_and_env(policy, task, *, n_episodes: int, seed: int, device="cpu", **s
         raise TypeError(f"unknown sampling settings {unknown}; known: {list(SAMPLING_KEYS)}")
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
+    nfe, fresh = sampling.get("nfe"), sampling.get("fresh_start")
+    if nfe is not None and fresh is not None and fresh_plan_nfe(policy, nfe, fresh) < int(nfe):
+        available = fresh_plan_nfe(policy, None, fresh)
+        raise ValueError(f"eval.nfe={nfe}: a fresh plan from fresh_start={fresh} has only {available} steps below "
+                         f"it; ask for at most {available} (or a later fresh_start)")
     n_action_steps = sampling.pop("n_action_steps", None)
     actor = make_actor(policy.to(device).eval(), n_action_steps, **{k: v for k, v in sampling.items() if v is not None})
     return actor, policy_env(task.make_env(n_episodes, device=device, seed=seed), policy.n_obs_steps)

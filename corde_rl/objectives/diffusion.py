@@ -1,7 +1,7 @@
 """DDPM training loss for a DiffusionPolicy (the teacher)."""
 from dataclasses import dataclass
 
-import torch
+import torch  # noqa: F401  (the docstring example)
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import dispatch
 from torchrl.objectives import LossModule

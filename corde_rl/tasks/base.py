@@ -47,12 +47,42 @@ class Task(ABC):
         if not cls.__dict__.get("title"):
             cls.title = getattr(cls, "name", cls.__name__)
 
+    zero_settings: ClassVar[tuple[str, ...]] = ("start_noise",)  # number settings that may be 0 (others: > 0)
+
     def __init__(self, **settings):
         unknown = sorted(set(settings) - set(self.default_settings))
         if unknown:
             raise ValueError(f"env.{unknown[0]} is not a setting of task '{self.name}'; "
                              f"its settings are {sorted(self.default_settings)}")
-        self.settings = {**self.default_settings, **settings}
+        self.settings = {**self.default_settings, **{k: self.check_setting(k, v) for k, v in settings.items()}}
+
+    def check_setting(self, name: str, value):
+        """``value`` for ``env.<name>``, checked against the kind of its default: an integer >= 1, a finite
+        number > 0 (>= 0 for ``zero_settings``), a bool, or a non-empty list of the default's items' kind."""
+        default = self.default_settings[name]
+        where = f"env.{name}={value!r} (task '{self.name}')"
+        if isinstance(default, bool):
+            if not isinstance(value, bool):
+                raise ValueError(f"{where}: must be true or false")
+        elif isinstance(default, int):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{where}: must be an integer >= 1")
+        elif isinstance(default, float):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+                raise ValueError(f"{where}: must be a finite number")
+            low_ok = value >= 0 if name in self.zero_settings else value > 0
+            if not low_ok:
+                raise ValueError(f"{where}: must be {'>= 0' if name in self.zero_settings else '> 0'}")
+            value = float(value)
+        elif isinstance(default, (list, tuple)):
+            if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)) or not value:
+                raise ValueError(f"{where}: must be a non-empty list, e.g. env.{name}=[{value}]"
+                                 if isinstance(value, str) else f"{where}: must be a non-empty list")
+            kinds = {type(x) for x in default}
+            if kinds and not all(type(x) in kinds for x in value):
+                raise ValueError(f"{where}: items must be {' or '.join(sorted(k.__name__ for k in kinds))}")
+            value = list(value)
+        return value
 
     @property
     def max_steps(self) -> int:

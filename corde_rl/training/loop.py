@@ -155,7 +155,7 @@ class TrainingLoop:
         gradient norm before clipping when the spec clips."""
         opt, spec = self.optimizers[name], self.specs[name]
         if not bool(torch.isfinite(loss.detach())):
-            raise NonFiniteError(f"{self.name}: the '{name}' loss is {float(loss):g} at step {self.step_index}; "
+            raise NonFiniteError(f"{self.name}: the '{name}' loss is {float(loss.detach()):g} at step {self.step_index}; "
                                  "training stopped, nothing was cached (lower the learning rate or check the data)")
         opt.zero_grad(set_to_none=True)
         loss.backward()

@@ -1,7 +1,8 @@
 """The artefact store: every artefact (demos, teacher, concept encoder, CoRDE, VDD) built once, then reused.
 
 An artefact's directory is named by its fingerprint: a hash of its kind, the config that shapes it,
-the fingerprints of the artefacts it was built from (a CoRDE by its teacher's and its encoder's) and
+the fingerprints and file contents of the artefacts it was built from (a CoRDE by its teacher's and its
+encoder's) and
 its code identity (a hash of the source files that build it and the versions of torch, torchrl,
 tensordict, numpy, the simulators; ``corde_rl.utils.source_hash``), so a changed config, upstream
 artefact or source file builds a new one, and everything downstream with it.
@@ -54,6 +55,7 @@ class Artefact:
     code: dict = field(default_factory=dict)  # the code identity recorded in its manifest
     stable_key: str = ""  # the fingerprint without code identities (what reuse_stale matches)
     stale: bool = False  # reused under reuse_stale from other code than this run's
+    content: str = ""  # a hash of its files' checksums: a rebuilt upstream with other bytes re-keys downstream
 
     def summary(self) -> dict:
         return {"fingerprint": self.fingerprint, "source": self.code.get("source"), "stale": self.stale}
@@ -68,7 +70,8 @@ def _upstream_keys(upstream) -> tuple[dict, dict]:
     """({name: fingerprint}, {name: stable key}) of upstream Artefacts or plain fingerprints."""
     fps, stable = {}, {}
     for name, up in sorted((upstream or {}).items()):
-        fps[name] = up.fingerprint if isinstance(up, Artefact) else str(up)
+        fps[name] = (f"{up.fingerprint}:{up.content}" if up.content else up.fingerprint) \
+            if isinstance(up, Artefact) else str(up)
         stable[name] = (up.stable_key or up.fingerprint) if isinstance(up, Artefact) else str(up)
     return fps, stable
 
@@ -155,7 +158,8 @@ def locked(path: Path, enabled: bool = True):
 
 def _from_manifest(final: Path, kind: str, fingerprint: str, built: bool, stale: bool = False) -> Artefact:
     manifest = read_manifest(final)
-    return Artefact(kind, fingerprint, final, built, manifest.get("code", {}), manifest.get("stable_key", ""), stale)
+    return Artefact(kind, fingerprint, final, built, manifest.get("code", {}), manifest.get("stable_key", ""), stale,
+                    config_hash(manifest.get("files", {})))
 
 
 def _find_stale(kind_dir: Path, stable_key: str) -> Path | None:

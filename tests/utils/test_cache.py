@@ -62,3 +62,107 @@ def test_a_killed_builders_directory_is_cleared_and_a_live_ones_kept(tmp_path):
         d.mkdir(parents=True)
     cached(tmp_path, "demos", config={"n": 1}, build=writer("x", []))
     assert not dead.exists() and live.exists()
+
+
+def test_a_changed_source_invalidates_the_artefact_and_everything_downstream(tmp_path):
+    teacher_code = {"source": "aaa"}
+    teacher = cached(tmp_path, "teacher", config={}, code=teacher_code, build=writer("t", []))
+    corde = cached(tmp_path, "corde", config={}, upstream={"teacher": teacher}, code={"source": "ccc"},
+                   build=writer("c", []))
+    assert not cached(tmp_path, "corde", config={}, upstream={"teacher": teacher}, code={"source": "ccc"},
+                      build=writer("x", [])).built
+    new_teacher = cached(tmp_path, "teacher", config={}, code={"source": "bbb"}, build=writer("t2", []))
+    assert new_teacher.built and new_teacher.fingerprint != teacher.fingerprint
+    calls = []
+    downstream = cached(tmp_path, "corde", config={}, upstream={"teacher": new_teacher}, code={"source": "ccc"},
+                        build=writer("c2", calls))
+    assert calls and downstream.fingerprint != corde.fingerprint  # rebuilt on the new teacher
+
+
+def test_the_source_hash_follows_imports_and_ignores_the_rest(tmp_path, monkeypatch):
+    import sys
+
+    from corde_rl.utils import source_hash
+
+    pkg = tmp_path / "corde_envs_probe"
+    monkeypatch.setattr(source_hash, "PROJECT_PACKAGES", ("corde_envs_probe",))
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from corde_envs_probe import b\n")
+    (pkg / "b.py").write_text("def f():\n    from corde_envs_probe.c import g\n")
+    (pkg / "c.py").write_text("X = 1\n")
+    (pkg / "unrelated.py").write_text("Y = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    sys.modules.pop("corde_envs_probe", None)
+
+    def identity():
+        source_hash.closure.cache_clear()
+        source_hash.module_file.cache_clear()
+        return source_hash.code_identity(["corde_envs_probe.a"])["source"]
+
+    base = identity()
+    (pkg / "unrelated.py").write_text("Y = 2\n")
+    assert identity() == base
+    (pkg / "c.py").write_text("X = 2\n")  # reached through an import inside a function
+    assert identity() != base
+
+
+def test_two_processes_asking_for_one_artefact_build_it_once(tmp_path):
+    import subprocess
+    import sys
+
+    script = (
+        "import sys, time\n"
+        "from pathlib import Path\n"
+        "from corde_rl.utils.cache import cached\n"
+        "def build(path, resume):\n"
+        "    with open(sys.argv[2], 'a') as log: log.write('built\\n')\n"
+        "    time.sleep(1.5)\n"
+        "    (path / 'out.txt').write_text('x')\n"
+        "a = cached(sys.argv[1], 'demos', config={'n': 1}, build=build)\n"
+        "print(a.built)\n")
+    log = tmp_path / "builds.log"
+    procs = [subprocess.Popen([sys.executable, "-c", script, str(tmp_path / "cache"), str(log)],
+                              stdout=subprocess.PIPE, text=True) for _ in range(2)]
+    outs = sorted(p.communicate(timeout=120)[0].strip() for p in procs)
+    assert outs == ["False", "True"]
+    assert log.read_text().count("built") == 1
+
+
+@pytest.mark.parametrize("damage", ["changed", "missing", "manifest"])
+def test_a_damaged_entry_is_set_aside_named_and_rebuilt(tmp_path, damage):
+    first = cached(tmp_path, "teacher", config={}, build=writer("good", []))
+    if damage == "changed":
+        (first.path / "out.txt").write_text("bad!")
+    elif damage == "missing":
+        (first.path / "out.txt").unlink()
+    else:
+        (first.path / "artefact.json").write_text("{not json")
+    calls = []
+    with pytest.warns(UserWarning, match="is damaged"):
+        again = cached(tmp_path, "teacher", config={}, build=writer("rebuilt", calls))
+    assert calls and (again.path / "out.txt").read_text() == "rebuilt"
+    assert [p.name for p in (tmp_path / "teacher").glob("*.corrupt-*")]  # set aside, not deleted
+
+
+def test_reuse_stale_takes_an_entry_of_other_code_and_flags_it(tmp_path):
+    old = cached(tmp_path, "vdd", config={"k": 1}, code={"source": "old"}, build=writer("old", []))
+    calls = []
+    with pytest.warns(UserWarning, match="reuse_stale"):
+        stale = cached(tmp_path, "vdd", config={"k": 1}, code={"source": "new"}, build=writer("new", calls),
+                       reuse_stale=True)
+    assert not calls and stale.stale and stale.path == old.path and stale.summary()["stale"]
+    fresh = cached(tmp_path, "vdd", config={"k": 1}, code={"source": "new"}, build=writer("new", calls))
+    assert calls and not fresh.stale
+
+
+def test_an_upstream_rebuilt_with_other_bytes_rekeys_what_was_built_on_it(tmp_path):
+    teacher = cached(tmp_path, "teacher", config={}, build=writer("t", []))
+    corde = cached(tmp_path, "corde", config={}, upstream={"teacher": teacher}, build=writer("c", []))
+    (teacher.path / "out.txt").write_text("another teacher")  # replaced behind the cache's back
+    with pytest.warns(UserWarning, match="is damaged"):
+        rebuilt = cached(tmp_path, "teacher", config={}, build=writer("t, trained again", []))
+    assert rebuilt.fingerprint == teacher.fingerprint and rebuilt.content != teacher.content
+    calls = []
+    again = cached(tmp_path, "corde", config={}, upstream={"teacher": rebuilt}, build=writer("c2", calls))
+    assert calls and again.fingerprint != corde.fingerprint

@@ -13,6 +13,22 @@ MT10_NAMES = ("reach-v3", "push-v3", "pick-place-v3", "door-open-v3", "drawer-op
 DEMO_DEFAULTS = {"noise": 0.1, "speed": [0.7, 1.0], "pause_prob": 0.02, "pause_max": 5}
 
 
+def check_env_names(names: list[str]) -> None:
+    """Each name a Meta-World v3 env (checked when the task is made, before any training)."""
+    try:
+        from metaworld.env_dict import ALL_V3_ENVIRONMENTS_GOAL_OBSERVABLE as OBSERVABLE
+    except ImportError:  # the env itself reports the missing package when it is built
+        return
+    known = sorted(k.removesuffix("-goal-observable") for k in OBSERVABLE)
+    wrong = [n for n in names if n not in known]
+    if wrong:
+        import difflib
+
+        near = {n: difflib.get_close_matches(n, known, n=1) for n in wrong}
+        hint = "; ".join(f"'{n}' (did you mean {m[0]}?)" if m else f"'{n}'" for n, m in near.items())
+        raise ValueError(f"env.env_names: {hint} not a Meta-World v3 env; known: {known}")
+
+
 class MetaWorldTask(Task):
     """Meta-World envs through one batched TorchRL env; the task id is the observation's one-hot tail."""
 
@@ -29,6 +45,7 @@ class MetaWorldTask(Task):
         if not names or len(set(names)) != len(names):
             raise ValueError(f"env.env_names must list distinct Meta-World envs, got {names}")
         self.settings["env_names"] = names
+        check_env_names(names)
         self.obs_dim = MW_OBS_DIM + (len(names) if len(names) > 1 else 0)
 
     @property

@@ -1,0 +1,62 @@
+"""What every metrics.json records of the code and processes that made it, and its atomic write."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import torch
+
+from corde_rl.utils import distributed
+from corde_rl.utils.cache import config_hash
+from corde_rl.utils.source_hash import code_identity
+
+# the evaluation's own code (the artefacts' code is in their identities)
+EVAL_SOURCES = ("corde_rl.evaluation.seeds", "corde_rl.evaluation.rollouts", "corde_rl.evaluation.rollout_routing",
+                "corde_rl.policies.actor", "corde_rl.envs.transforms")
+
+
+def git_commit(root: Path | None = None) -> dict | None:
+    """{"commit", "dirty": uncommitted changes under corde_rl/, envs/, recipes/} of a git checkout, else None."""
+    root = Path(root or Path(__file__).resolve().parents[2])
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10)
+        if commit.returncode != 0:
+            return None
+        status = subprocess.run(["git", "status", "--porcelain", "--", "corde_rl", "envs", "recipes"], cwd=root,
+                                capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return {"commit": commit.stdout.strip(), "dirty": bool(status.stdout.strip())}
+
+
+def run_record(builder=None, task=None) -> dict:
+    """{"world_size", "threads", "code": {"source": one hash of the evaluation's and every artefact's code,
+    "versions", "git"}, "artefacts": {kind: {fingerprint, source, stale}}, "stale_artefacts": [...]}."""
+    task = task if task is not None else getattr(builder, "task", None)
+    ident = code_identity(EVAL_SOURCES + ((type(task).__module__,) if task is not None else ()))
+    artefacts = builder.artefact_report() if builder is not None else {}
+    source = config_hash(ident["source"], {k: v["source"] for k, v in sorted(artefacts.items())})
+    return {"world_size": distributed.current().world_size, "threads": torch.get_num_threads(),
+            "code": {"source": source, "evaluation_source": ident["source"], "versions": ident["versions"],
+                     "git": git_commit()},
+            "artefacts": artefacts, "stale_artefacts": sorted(k for k, v in artefacts.items() if v["stale"])}
+
+
+def write_json(path: str | Path, data) -> Path:
+    """JSON written through a temporary file: a reader never sees half of it."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(json.dumps(data, indent=2, default=str))
+    os.replace(tmp, path)
+    return path
+
+
+def write_metrics(run_dir: str | Path, metrics: dict, builder=None, task=None) -> dict:
+    """``run_dir/metrics.json`` = ``metrics`` + ``run_record`` (atomic); returns what was written."""
+    out = metrics | run_record(builder, task)
+    write_json(Path(run_dir) / "metrics.json", out)
+    if out["stale_artefacts"]:
+        print(f"NOTE: built from other code than this checkout's (reuse_stale): {out['stale_artefacts']}")
+    return out

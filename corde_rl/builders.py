@@ -175,7 +175,10 @@ class Builder:
         if made is None or made[0] is not module or made[1] != kind:
             raise ValueError(f"pass the {kind} this Builder made (b.{'teacher' if kind == 'teacher' else 'concept_encoder'}()"
                              f"), or none: its fingerprint keys the artefacts built on it")
-        self.artefacts[kind] = made[2]
+        if isinstance(made[2], str):  # oracle / uniform concepts: named, not cached
+            self.artefacts.pop(kind, None)
+        else:
+            self.artefacts[kind] = made[2]
         self.fingerprints[kind] = made[2] if isinstance(made[2], str) else made[2].fingerprint
         return module
 
@@ -535,4 +538,5 @@ class Builder:
         e = self.cfg.eval
         sampling = self.eval_sampling() if sampling is None else sampling
         return evaluate_over_seeds(policy, self.task, seeds=list(e.seeds), n_episodes=int(e.n_episodes),
-                                   device=self.device, progress=self.progress, **sampling)
+                                   device=self.device, progress=self.progress, workers=int(e.get("workers", 1)),
+                                   **sampling)

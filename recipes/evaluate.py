@@ -41,7 +41,8 @@ def main(cfg: DictConfig) -> dict:
     sampling = checkpoint_sampling(cfg.eval, payload)
     summary, per_seed, results = evaluate_over_seeds(policy, task, seeds=list(cfg.eval.seeds),
                                                      n_episodes=int(cfg.eval.n_episodes), device=device,
-                                                     progress=bool(cfg.progress), **sampling)
+                                                     progress=bool(cfg.progress), workers=int(cfg.eval.workers),
+                                                     **sampling)
     save_rollout_artefacts(task, results[0], run_dir=run_dir,
                            title=f"NFE {summary['nfe']} ({summary['sampler']}): success "
                            f"{per_seed[0]['success_rate']:.2f}", plot=bool(cfg.eval.plot))

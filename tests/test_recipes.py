@@ -16,6 +16,11 @@ from corde_rl.utils.checkpoint import load_checkpoint
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def finished(kind_dir: Path) -> list[Path]:
+    """A cache kind's finished entries (not its lock files, resume or half-built directories)."""
+    return [p for p in kind_dir.iterdir() if p.is_dir() and "." not in p.name]
+
+
 def run_recipe(name: str, *overrides: str, env: dict | None = None) -> subprocess.CompletedProcess:
     cmd = [sys.executable, str(ROOT / "recipes" / f"{name}.py"), *overrides]
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=600,
@@ -60,7 +65,7 @@ def test_train_teacher_smoke_writes_checkpoint_metrics_and_plot(teacher_run):
 
 def test_demos_are_cached_by_config(teacher_run):
     base, _, _ = teacher_run
-    assert len(list((base / "cache" / "demos").iterdir())) == 1
+    assert len(finished(base / "cache" / "demos")) == 1
 
 
 def test_make_demos_reuses_the_cache_and_draws_the_demos(teacher_run):
@@ -68,7 +73,7 @@ def test_make_demos_reuses_the_cache_and_draws_the_demos(teacher_run):
     stats, proc = run_cached("make_demos", base, "demos_run")
     assert stats["n_demos"] == 48 and stats["demo_success_rate"] == 1.0
     assert (base / "demos_run" / "demos.png").stat().st_size > 1000
-    assert len(list((base / "cache" / "demos").iterdir())) == 1 and "demo_mode_entropy" in proc.stdout
+    assert len(finished(base / "cache" / "demos")) == 1 and "demo_mode_entropy" in proc.stdout
 
 
 def test_evaluate_recipe_on_the_checkpoint(teacher_run):
@@ -111,12 +116,12 @@ def test_distill_corde_smoke_reuses_cached_demos_and_teacher(teacher_run):
     assert (metrics["nfe"], metrics["n_action_steps"], metrics["warm_start"]) == (1, 1, 0.2)  # distill/corde.yaml
     for picture in ("p_ce.png", "rollouts_by_expert.png", "expert_usage.png"):
         assert (base / "corde" / picture).stat().st_size > 1000, picture
-    assert len(list((base / "cache" / "teacher").iterdir())) == 1  # the smoke teacher, trained once
+    assert len(finished(base / "cache" / "teacher")) == 1  # the smoke teacher, trained once
     assert "corde" in proc.stdout
     # a rerun with another inference setting reuses the distilled experts: identical weights, identical
     # routing diagnostics (same seed, same batch), and no second CoRDE in the cache
     again, _ = run_cached("distill_corde", base, "corde_again", "distill.beta=0.5")
-    assert len(list((base / "cache" / "corde").iterdir())) == 1
+    assert len(finished(base / "cache" / "corde")) == 1
     assert again["h_post"] == metrics["h_post"] and again["fingerprints"] == metrics["fingerprints"]
     first = torch.load(base / "corde" / "corde.pt", weights_only=False)["state_dict"]
     second = torch.load(base / "corde_again" / "corde.pt", weights_only=False)["state_dict"]
@@ -290,8 +295,7 @@ def test_hdf5_export_then_training_from_the_file(tmp_path):
     run_recipe("train_teacher", *common, f"data.hdf5={file}", f"hydra.run.dir={tmp_path / 'teacher'}")
     teacher = json.loads((tmp_path / "teacher" / "metrics.json").read_text())
     assert teacher["demo_n_steps"] == made["n_steps"] and teacher["demo_hdf5"] == str(file)
-    demos = sorted((tmp_path / "cache" / "demos").iterdir())
-    assert len([d for d in demos if d.is_dir()]) == 2  # the scripted set and the file's own
+    assert len(finished(tmp_path / "cache" / "demos")) == 2  # the scripted set and the file's own
 
 
 def test_metaworld_mt10_through_the_recipes(tmp_path):

@@ -6,7 +6,7 @@ from corde_rl.concepts.himacon import HiMaConEncoder, HiMaConLoss
 from corde_rl.utils import distributed
 
 
-def run_concept_loop(name: str, loss, parts_of, *, steps: int, lr: float, logger, log_every: int, progress: bool,
+def run_concept_loop(name: str, loss, *, parts_of, steps: int, lr: float, logger, log_every: int, progress: bool,
                      checkpoint) -> None:
     """``parts_of(batch_step)`` -> the loss's named parts; their sum trained by Adam on the training loop.
 
@@ -69,7 +69,7 @@ def train_autocgp(dataset, buffer, *, n_obs_steps: int, horizon: int, n_concepts
         action_norm = 2 * (batch["action"] - action_low) / (action_high - action_low).clamp_min(1e-6) - 1
         return loss(batch["observation"], action_norm, goals[anchor])
 
-    run_concept_loop("concepts", loss, parts_of, steps=steps, lr=lr, logger=logger, log_every=log_every,
+    run_concept_loop("concepts", loss, parts_of=parts_of, steps=steps, lr=lr, logger=logger, log_every=log_every,
                      progress=progress, checkpoint=checkpoint)
     return encoder.eval().requires_grad_(False)
 
@@ -91,7 +91,7 @@ def train_himacon(dataset, buffer, *, n_obs_steps: int, n_concepts: int, steps: 
         anchor = batch["index"][:, n_obs_steps - 1]
         return loss(batch["observation"], [f[anchor] for f in futures])
 
-    run_concept_loop("concepts", loss, parts_of, steps=steps, lr=lr, logger=logger, log_every=log_every,
+    run_concept_loop("concepts", loss, parts_of=parts_of, steps=steps, lr=lr, logger=logger, log_every=log_every,
                      progress=progress, checkpoint=checkpoint)
     encoder.eval().requires_grad_(False)
     history = future_histories(dataset, n_obs_steps, 0).to(device)

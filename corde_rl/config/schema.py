@@ -227,9 +227,12 @@ class EvalConfig(Config):
     fresh_start: float | None = None
     refine_start: float | None = None
     noise_persistence: float | None = None
+    workers: int = 1
 
     def check(self) -> None:
-        positive(self, "n_episodes")
+        positive(self, "n_episodes", "workers")
+        need(self, "workers", self.n_episodes % self.workers == 0,
+             f"must divide eval.n_episodes={self.n_episodes} (each worker process runs an equal block of episodes)")
         need(self, "seeds", bool(self.seeds) and min(self.seeds) >= 0, "must be a non-empty list of integers >= 0")
         at_least(self, "nfe", low=1, null="the schedule's full chain")
         one_of(self, "sampler", SAMPLERS)

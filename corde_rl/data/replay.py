@@ -45,7 +45,7 @@ class EpisodeWindowSampler(Sampler):
     def sample(self, storage, batch_size: int):
         first, last = self._episode_bounds(storage)
         if self.weights is None:
-            anchor = randint_rows(0, len(first), batch_size, generator=self.generator)
+            anchor = randint_rows(0, len(first), n=batch_size, generator=self.generator)
         elif len(self.weights) != len(first):
             raise ValueError(f"the sampler has {len(self.weights)} step weights for {len(first)} stored steps")
         else:

@@ -128,20 +128,34 @@ def evaluate(actor, env, *, max_steps: int, seed: int | None = None, success_key
     if seed is not None:
         env.set_seed(seed)
         actor.manual_seed(seed)
-    n, per = env.batch_size[0], max(1, min(int(steps_per_batch), max_steps))
+    n, per = env.batch_size[0], collector_steps(steps_per_batch, max_steps)
     collector = Collector(env, actor, frames_per_batch=n * per, total_frames=n * -(-max_steps // per) * per,
                           device=device or env.device, trust_policy=True)
     if on_start is not None:
         on_start()
+    return collect_first_episodes(collector, n, max_steps=max_steps, success_key=success_key, failure_keys=failure_keys,
+                                  group_key=group_key)
+
+
+def collector_steps(steps_per_batch: int, max_steps: int) -> int:
+    return max(1, min(int(steps_per_batch), max_steps))
+
+
+def collect_first_episodes(collector, n: int, *, max_steps: int, success_key="success", failure_keys=(),
+                           group_key=None) -> RolloutResult:
+    """Iterates a collector over [n, T] batches until every env's first episode has ended (or ``max_steps``),
+    then scores them (``result.seconds``: the collection's wall time)."""
     start = time.perf_counter()
     batches, ended = [], torch.zeros(n, dtype=torch.bool)
-    for batch in collector:
-        batches.append(batch)
-        ended |= batch.get(("next", "done")).reshape(n, -1).any(1).cpu()
-        if bool(ended.all()) or sum(b.shape[1] for b in batches) >= max_steps:
-            break
-    seconds = time.perf_counter() - start
-    collector.shutdown()
+    try:
+        for batch in collector:
+            batches.append(batch)
+            ended |= batch.get(("next", "done")).reshape(n, -1).any(1).cpu()
+            if bool(ended.all()) or sum(b.shape[1] for b in batches) >= max_steps:
+                break
+    finally:
+        seconds = time.perf_counter() - start
+        collector.shutdown()
     batch = torch.cat(batches, dim=1)[:, :max_steps]
     result = score_first_episodes(batch, success_key, failure_keys, group_key)
     result.seconds = seconds

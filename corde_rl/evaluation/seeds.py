@@ -22,21 +22,26 @@ def fresh_plan_nfe(policy, nfe: int | None, fresh_start: float | None, refine_st
     return (steps if nfe is None else min(int(nfe), steps)) + (refine_start is not None)
 
 
-def actor_and_env(policy, task, *, n_episodes: int, seed: int, device="cpu", **sampling):
-    """``make_actor(policy, ...)`` at ``sampling`` (``SAMPLING_KEYS``) and ``task``'s env with ``n_episodes``
-    parallel episodes, fitted to the policy (``policy_env``)."""
+def make_eval_actor(policy, *, seed: int | None = None, **sampling):
+    """``make_actor(policy, ...)`` at ``sampling`` (``SAMPLING_KEYS``, checked), seeded ``seed``."""
     unknown = sorted(set(sampling) - set(SAMPLING_KEYS))
     if unknown:
         raise TypeError(f"unknown sampling settings {unknown}; known: {list(SAMPLING_KEYS)}")
-    if n_episodes < 1:
-        raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
     nfe, fresh = sampling.get("nfe"), sampling.get("fresh_start")
     if nfe is not None and fresh is not None and fresh_plan_nfe(policy, nfe, fresh) < int(nfe):
         available = fresh_plan_nfe(policy, None, fresh)
         raise ValueError(f"eval.nfe={nfe}: a fresh plan from fresh_start={fresh} has only {available} steps below "
                          f"it; ask for at most {available} (or a later fresh_start)")
-    n_action_steps = sampling.pop("n_action_steps", None)
-    actor = make_actor(policy.to(device).eval(), n_action_steps, **{k: v for k, v in sampling.items() if v is not None})
+    rest = {k: v for k, v in sampling.items() if k != "n_action_steps" and v is not None}
+    return make_actor(policy, sampling.get("n_action_steps"), seed=seed, **rest)
+
+
+def actor_and_env(policy, task, *, n_episodes: int, seed: int, device="cpu", **sampling):
+    """``make_eval_actor(policy, ...)`` at ``sampling`` (``SAMPLING_KEYS``) and ``task``'s env with ``n_episodes``
+    parallel episodes, fitted to the policy (``policy_env``)."""
+    if n_episodes < 1:
+        raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
+    actor = make_eval_actor(policy.to(device).eval(), **sampling)
     return actor, policy_env(task.make_env(n_episodes, device=device, seed=seed), policy.n_obs_steps)
 
 
@@ -45,9 +50,17 @@ def block_seed(seed: int, block: int) -> int:
     return int(seed) if block == 0 else int(np.random.SeedSequence([int(seed), int(block)]).generate_state(1)[0])
 
 
-def evaluate_policy(policy, task, *, n_episodes: int, seed: int, device="cpu", **sampling) -> RolloutResult:
+def evaluate_policy(policy, task, *, n_episodes: int, seed: int, device="cpu", workers: int = 1,
+                    **sampling) -> RolloutResult:
     """``n_episodes`` batched episodes of ``policy`` on ``task``'s env (``sampling``: ``SAMPLING_KEYS``),
-    in blocks of at most ``task.max_envs`` envs (one after another, each block seeded by ``block_seed``)."""
+    in blocks of at most ``task.max_envs`` envs (one after another, each block seeded by ``block_seed``),
+    or, with ``workers`` > 1, in that many equal blocks at once, one per worker process
+    (``corde_rl.evaluation.parallel``: block b seeded ``block_seed(seed, b)`` all the same)."""
+    if workers > 1:
+        from corde_rl.evaluation.parallel import evaluate_in_workers
+
+        return evaluate_in_workers(policy, task, n_episodes=n_episodes, device=device,
+                                   seeds=[block_seed(seed, b) for b in range(workers)], **sampling)
     size = int(task.max_envs or n_episodes)
     results = []
     for block, start in enumerate(range(0, n_episodes, size)):
@@ -80,7 +93,7 @@ def summarise_per_task(per_seed: list[dict], names: list[str]) -> dict:
 
 
 def evaluate_over_seeds(policy, task, *, seeds, n_episodes: int, device="cpu", progress: bool = True,
-                        **sampling) -> tuple[dict, list[dict], list[RolloutResult]]:
+                        workers: int = 1, **sampling) -> tuple[dict, list[dict], list[RolloutResult]]:
     """Every seed in ``seeds``: (summary with the sampling actually used, per-seed metrics, results)."""
     seeds = [int(s) for s in seeds]
     if not seeds:
@@ -88,7 +101,8 @@ def evaluate_over_seeds(policy, task, *, seeds, n_episodes: int, device="cpu", p
     per_seed, results = [], []
     nfe = fresh_plan_nfe(policy, sampling.get("nfe"), sampling.get("fresh_start"), sampling.get("refine_start"))
     for seed in tqdm(seeds, desc=f"eval nfe={nfe}", mininterval=2.0, disable=not progress):
-        res = evaluate_policy(policy, task, n_episodes=n_episodes, seed=seed, device=device, **sampling)
+        res = evaluate_policy(policy, task, n_episodes=n_episodes, seed=seed, device=device, workers=workers,
+                              **sampling)
         per_seed.append(res.metrics(task.n_modes, task.groups) | {"seed": seed})
         results.append(res)
     n_action_steps = int(sampling.get("n_action_steps") or policy.n_action_steps)
@@ -98,6 +112,6 @@ def evaluate_over_seeds(policy, task, *, seeds, n_episodes: int, device="cpu", p
     summary |= {"nfe": nfe, "sampler": sampling.get("sampler", "ancestral"), "warm_start": sampling.get("warm_start"),
                 "fresh_start": sampling.get("fresh_start"), "refine_start": sampling.get("refine_start"),
                 "noise_persistence": sampling.get("noise_persistence"), "n_action_steps": n_action_steps,
-                "n_episodes": int(n_episodes), "seeds": seeds,
+                "n_episodes": int(n_episodes), "seeds": seeds, "eval_workers": int(workers),
                 "clipped_actions": int(sum(m["clipped_actions"] for m in per_seed))}
     return summary, per_seed, results

@@ -41,7 +41,7 @@ class _Noising(nn.Module):
         self.chain_start, self.last_step = chain_start, steps - 1
 
     def forward(self, action):
-        t = randint_rows(self.low, self.high, action.shape[0], device=action.device)
+        t = randint_rows(self.low, self.high, n=action.shape[0], device=action.device)
         noise = randn_rows_like(action)
         noisy = self.schedule.add_noise(action, noise, t)
         if self.fresh_fraction == 0:

@@ -58,7 +58,7 @@ class DiffusionLoss(LossModule):
         obs = policy.obs_normalizer.normalize(obs)
         x0 = policy.action_normalizer.normalize(action)
         noise = randn_rows_like(x0)  # this rank's rows of the global batch's draws (one process: all)
-        t = randint_rows(0, policy.schedule.num_steps, x0.shape[0], device=x0.device)
+        t = randint_rows(0, policy.schedule.num_steps, n=x0.shape[0], device=x0.device)
         pred = policy(policy.schedule.add_noise(x0, noise, t), obs, t)
         target = noise if policy.prediction_type == "epsilon" else x0
         err = (pred - target).pow(2).mean(-1)

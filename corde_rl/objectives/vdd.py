@@ -66,7 +66,7 @@ class VDDLoss(LossModule):
     @torch.no_grad()
     def teacher_score(self, action: torch.Tensor, obs_norm: torch.Tensor) -> torch.Tensor:
         """score_T at clean samples [N, H, A] (one random small level each)."""
-        t = randint_rows(self.low, self.high, action.shape[0], device=action.device)
+        t = randint_rows(self.low, self.high, n=action.shape[0], device=action.device)
         ab = self.teacher.schedule.alpha_bar(t).reshape(-1, 1, 1)
         x_t = ab.sqrt() * action
         out = self.teacher.denoiser(x_t, obs_norm, t)

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import random
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -50,6 +50,7 @@ class OptimSpec:
     """One optimiser: its parameters (or param groups), Adam or AdamW, a learning-rate schedule."""
 
     params: Iterable
+    _: KW_ONLY
     lr: float = 1e-3
     kind: str = "adam"
     weight_decay: float = 0.0

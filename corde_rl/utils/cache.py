@@ -30,7 +30,7 @@ import os
 import shutil
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -50,6 +50,7 @@ def config_hash(*parts) -> str:
 class Artefact:
     kind: str
     fingerprint: str
+    _: KW_ONLY
     path: Path  # the artefact's directory
     built: bool  # built by this call (False: reused from the cache)
     code: dict = field(default_factory=dict)  # the code identity recorded in its manifest
@@ -158,8 +159,8 @@ def locked(path: Path, enabled: bool = True):
 
 def _from_manifest(final: Path, kind: str, fingerprint: str, built: bool, stale: bool = False) -> Artefact:
     manifest = read_manifest(final)
-    return Artefact(kind, fingerprint, final, built, manifest.get("code", {}), manifest.get("stable_key", ""), stale,
-                    config_hash(manifest.get("files", {})))
+    return Artefact(kind, fingerprint, path=final, built=built, code=manifest.get("code", {}),
+                    stable_key=manifest.get("stable_key", ""), stale=stale, content=config_hash(manifest.get("files", {})))
 
 
 def _find_stale(kind_dir: Path, stable_key: str) -> Path | None:

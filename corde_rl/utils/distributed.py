@@ -135,7 +135,7 @@ def randn_rows_like(like: torch.Tensor) -> torch.Tensor:
     return randn_rows(like.shape, device=like.device, dtype=like.dtype)
 
 
-def randint_rows(low: int, high: int, n: int, device=None, generator=None) -> torch.Tensor:
+def randint_rows(low: int, high: int, *, n: int, device=None, generator=None) -> torch.Tensor:
     return shard_rows(lambda m: torch.randint(low, high, (m,), device=device, generator=generator), n)
 
 

@@ -11,3 +11,5 @@ noise_persistence: null  # rho in [0, 1]: each env's plan noise is AR(1) over it
                          # episode); every plan is still from noise, correlated plans keep one mode; null: independent
 fresh_start: null     # a plan without a warm chunk starts from noise at this fraction of the schedule
                       # (null: the last step); few-step students need a well-conditioned first step
+workers: 1            # worker processes (TorchRL MultiSyncCollector), each an equal block of the episodes with
+                      # its own env and actor, seeded as the one-process blocks: the same episodes, in parallel

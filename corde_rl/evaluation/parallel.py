@@ -1,0 +1,60 @@
+"""Evaluation in worker processes through TorchRL's ``MultiSyncCollector``.
+
+The episodes of one evaluation are split into ``workers`` equal blocks. Worker b builds its block's
+natively batched env and its own actor, both seeded ``block_seed(seed, b)``, exactly as
+``evaluate_policy`` seeds the blocks it runs one after another, so the same blocks give the same
+episodes either way; the collector concatenates the workers' [n, T] batches into one [N, T] batch
+that ``collect_first_episodes`` scores as in the one-process path. Each worker runs the policy on its
+own block (its own torch thread), so the simulator and the policy both run in parallel.
+"""
+from __future__ import annotations
+
+from functools import partial
+
+from torchrl.collectors import MultiSyncCollector
+from torchrl.envs import TransformedEnv
+
+from corde_rl.envs.transforms import FirstEpisodeDone, policy_env
+from corde_rl.evaluation.rollouts import RolloutResult, collect_first_episodes, collector_steps, with_primer
+
+
+def split(n_episodes: int, workers: int) -> list[int]:
+    """Equal blocks (the collector's workers share one batch size): ``workers`` must divide ``n_episodes``."""
+    if workers < 1:
+        raise ValueError(f"eval.workers must be >= 1, got {workers}")
+    if n_episodes % workers:
+        raise ValueError(f"eval.workers={workers} must divide eval.n_episodes={n_episodes} (equal blocks per worker)")
+    return [n_episodes // workers] * workers
+
+
+def block_actor(policy, sampling: dict, seed: int):
+    """A worker's actor (built in the worker process), seeded like its block."""
+    from corde_rl.evaluation.seeds import make_eval_actor
+
+    return make_eval_actor(policy, seed=seed, **sampling)
+
+
+def block_env(task, policy, *, sampling: dict, n_envs: int, seed: int, device: str):
+    """A worker's env: ``n_envs`` rows of ``task`` fitted to the policy, seeded ``seed`` (as ``evaluate`` does)."""
+    env = policy_env(task.make_env(n_envs, device=device, seed=seed), policy.n_obs_steps)
+    env = with_primer(env, block_actor(policy, sampling, seed))
+    if task.eval_skip_finished:
+        env = TransformedEnv(env, FirstEpisodeDone(), auto_unwrap=False)
+    env.set_seed(seed)
+    return env
+
+
+def evaluate_in_workers(policy, task, *, n_episodes: int, seeds: list[int], device="cpu", steps_per_batch: int = 50,
+                        **sampling) -> RolloutResult:
+    """``n_episodes`` episodes in ``len(seeds)`` worker processes, worker b's block seeded ``seeds[b]``."""
+    sizes = split(n_episodes, len(seeds))
+    policy = policy.to("cpu").eval() if str(device) == "cpu" else policy.eval()
+    envs = [partial(block_env, task, policy, sampling=sampling, n_envs=n, seed=int(s), device=str(device))
+            for n, s in zip(sizes, seeds)]
+    actors = [partial(block_actor, policy, sampling, int(s)) for s in seeds]
+    per = collector_steps(steps_per_batch, task.max_steps)
+    collector = MultiSyncCollector(envs, policy_factory=actors, frames_per_batch=n_episodes * per,
+                                   total_frames=n_episodes * -(-task.max_steps // per) * per, cat_results=0,
+                                   trust_policy=True, device=device, num_sub_threads=1)
+    return collect_first_episodes(collector, n_episodes, max_steps=task.max_steps, failure_keys=task.failure_keys,
+                                  group_key=task.group_key)

@@ -1,0 +1,37 @@
+"""Evaluation in worker processes (MultiSyncCollector) gives the episodes of the one-process block path."""
+import numpy as np
+import pytest
+import torch
+
+from corde_rl.evaluation.seeds import evaluate_over_seeds, evaluate_policy
+from corde_rl.policies import DiffusionPolicy
+from corde_rl.tasks import get_task
+
+
+@pytest.fixture(scope="module")
+def policy():
+    torch.manual_seed(0)
+    task = get_task("avoiding", max_steps=30)
+    p = DiffusionPolicy(obs_dim=task.obs_dim, action_dim=task.action_dim, horizon=8, n_obs_steps=2, n_action_steps=4,
+                        num_diffusion_steps=8, denoiser={"kind": "transformer", "d_model": 16, "n_layers": 1, "n_heads": 2})
+    p.set_normalizers(torch.randn(200, task.obs_dim) * 0.1 + 0.3, torch.randn(200, task.action_dim) * 0.01)
+    return p
+
+
+def test_two_workers_give_the_episodes_of_two_blocks_run_in_turn(policy):
+    task = get_task("avoiding", max_steps=30)
+    task.max_envs = 4  # the one-process path then runs the same two blocks of 4, one after the other
+    sampling = {"nfe": 2, "sampler": "ddim"}
+    serial = evaluate_policy(policy, task, n_episodes=8, seed=3, **sampling)
+    parallel = evaluate_policy(policy, task, n_episodes=8, seed=3, workers=2, **sampling)
+    assert np.array_equal(serial.lengths, parallel.lengths)
+    assert np.array_equal(serial.success, parallel.success)
+    for a, b in zip(serial.observations, parallel.observations):
+        np.testing.assert_allclose(a, b, atol=1e-5)
+    assert serial.metrics(task.n_modes) .keys() == parallel.metrics(task.n_modes).keys()
+
+
+def test_workers_must_split_the_episodes_evenly(policy):
+    task = get_task("avoiding", max_steps=10)
+    with pytest.raises(ValueError, match="eval.workers=3 must divide eval.n_episodes=8"):
+        evaluate_over_seeds(policy, task, seeds=[0], n_episodes=8, workers=3, progress=False, nfe=1)

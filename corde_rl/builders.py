@@ -100,8 +100,8 @@ def recipe_keys(hydra_cfg) -> set[str]:
 
     name = hydra_cfg.job.config_name
     for source in hydra_cfg.runtime.config_sources:
-        if source.provider == "main" and source.path.startswith("file://"):
-            path = Path(source.path[len("file://"):]) / f"{name}.yaml"
+        if source.provider == "main" and source.schema == "file":
+            path = Path(source.path.removeprefix("file://")) / f"{name}.yaml"
             if path.is_file():
                 text = yaml.safe_load(path.read_text()) or {}
                 groups = {next(iter(d)) if isinstance(d, dict) else d for d in text.get("defaults", [])}

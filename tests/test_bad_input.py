@@ -89,8 +89,11 @@ def test_a_truncated_cached_memmap_is_rebuilt_not_trusted(smoke):
     assert list((base / "cache" / "demos").glob("*.corrupt-*"))  # the damaged copy set aside, not deleted
 
 
-def test_a_replaced_cached_teacher_is_rebuilt_and_the_corde_on_it_too(smoke):
+def test_a_replaced_cached_teacher_is_set_aside_and_rebuilt_before_anything_uses_it(smoke):
+    """The CoRDE on it is kept only because the rebuilt teacher is byte-identical to the one it was distilled
+    from (a teacher rebuilt with other bytes re-keys everything on it: tests/utils/test_cache.py)."""
     base, teacher, *_ = smoke
+    original = teacher.read_bytes()
     payload = torch.load(teacher, weights_only=False)
     for value in payload["state_dict"].values():
         if value.is_floating_point():
@@ -102,8 +105,10 @@ def test_a_replaced_cached_teacher_is_rebuilt_and_the_corde_on_it_too(smoke):
                   out=base / "run_again")
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "teacher" in proc.stderr and "is damaged" in proc.stderr
+    assert teacher.read_bytes() == original  # retrained, deterministically, to the same bytes
+    assert list((base / "cache" / "teacher").glob("*.corrupt-*/teacher.pt"))  # the impostor kept aside
     metrics = json.loads((base / "run_again" / "metrics.json").read_text())
-    assert metrics["artefacts"]["corde"]["fingerprint"] not in corde_before  # distilled again, on the new teacher
+    assert metrics["artefacts"]["corde"]["fingerprint"] in corde_before
 
 
 def test_resume_is_a_real_setting():

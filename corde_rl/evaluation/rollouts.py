@@ -88,8 +88,8 @@ def score_first_episodes(batch, success_key="success", failure_keys=(), group_ke
     rows = np.arange(len(last))
     at_end = lambda key: batch.get(("next", key)).cpu().numpy()[rows, last]  # noqa: E731
     success = at_end(success_key).reshape(len(rows)).astype(bool) & ended
-    failures = {k: at_end(k).reshape(len(rows)).astype(bool) & ended for k in failure_keys
-                if ("next", k) in batch.keys(True)}
+    failures = {k: at_end(k).reshape(len(rows)).astype(bool) & ended for k in (*failure_keys, "sim_unstable")
+                if ("next", k) in batch.keys(True)}  # sim_unstable: episodes a NaN state truncated (SimulatorGuard)
     modes = at_end("mode").reshape(len(rows)) if ("next", "mode") in batch.keys(True) else None
     obs = batch.get("observation").cpu().numpy()
     final = batch.get(("next", "observation")).cpu().numpy()[rows, last][:, -1]

@@ -17,7 +17,7 @@ import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from corde_rl.benchmark.cells import make_cells, read_cell, run_missing, without_nulls
+from corde_rl.benchmark.cells import make_cells, read_cell, recipe_code_key, run_missing, without_nulls
 from corde_rl.benchmark.multitask_report import multitask_section
 from corde_rl.benchmark.report import step_cost_names, write_report, write_section
 from corde_rl.builders import Builder, make_task, start_run
@@ -47,7 +47,8 @@ def composed_config_key(recipe: str, overrides: list[str]) -> str:
 def table_cells(cfg: DictConfig) -> list:
     t = cfg.table
     methods = OmegaConf.to_container(t.methods, resolve=True)
-    return make_cells(methods, list(t.seeds), list(t.common), composed_config_key)
+    return make_cells(methods, list(t.seeds), list(t.common), composed_config_key,
+                      code=lambda recipe: recipe_code_key(recipe, ROOT))
 
 
 def cells_dir(cfg: DictConfig) -> Path:
@@ -59,7 +60,7 @@ def fill_checkpoints(cfg: DictConfig) -> None:
     first = {c.method: c for c in table_cells(cfg) if c.seed == cfg.table.seeds[0]}
     for key, (method, name) in CHECKPOINTS.items():
         cell = first.get(method)
-        if not cfg.get(key) and cell is not None and read_cell(cell, cells_dir(cfg)) is not None:
+        if not cfg.get(key) and cell is not None and read_cell(cell, cells_dir(cfg)) is not None:  # own code only
             cfg[key] = str(cell.directory(cells_dir(cfg)) / name)
 
 
@@ -70,9 +71,10 @@ def table_part(cfg: DictConfig, device) -> dict:
     if unknown:
         raise ValueError(f"table.only names unknown methods {sorted(unknown)}; known: {sorted(t.methods)}")
     todo = [c for c in cells if not t.only or c.method in t.only]
+    stale = bool(cfg.reuse_stale)
     run_missing(todo, cells_dir(cfg), root=ROOT, cache_dir=Path(cfg.cache_dir), jobs=int(t.jobs),
-                progress=bool(cfg.progress), max_cells=t.max_cells)
-    results = {c: m for c in cells if (m := read_cell(c, cells_dir(cfg))) is not None}
+                progress=bool(cfg.progress), max_cells=t.max_cells, reuse_stale=stale)
+    results = {c: m for c in cells if (m := read_cell(c, cells_dir(cfg), stale)) is not None}
     record = Path(cfg.cache_dir) / LATENCY_RECORD
     latency = json.loads(record.read_text()) if record.exists() else None
     first = {c.method: c.directory(cells_dir(cfg)) for c in cells if c.seed == t.seeds[0] and c in results}

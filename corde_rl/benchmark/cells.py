@@ -33,6 +33,7 @@ class Cell:
     seed: int
     overrides: tuple[str, ...] = field(default=())
     config_key: str = ""
+    code_key: str = ""  # the recipe's code identity: a cell of other code is another cell
 
     def command(self, root: Path, run_dir: Path, cache_dir: Path) -> list[str]:
         return [sys.executable, str(root / "recipes" / f"{self.recipe}.py"), *self.overrides,
@@ -40,8 +41,11 @@ class Cell:
                 "progress=false"]
 
     def directory(self, cells_dir: Path) -> Path:
-        key = config_hash(self.recipe, self.overrides, self.seed, self.config_key)
-        return Path(cells_dir) / self.method / f"seed{self.seed}_{key}"
+        return Path(cells_dir) / self.method / f"seed{self.seed}_{self.key()}"
+
+    def key(self, with_code: bool = True) -> str:
+        parts = (self.recipe, self.overrides, self.seed, self.config_key)
+        return config_hash(*parts, self.code_key) if with_code and self.code_key else config_hash(*parts)
 
 
 def without_nulls(tree):
@@ -52,10 +56,16 @@ def without_nulls(tree):
     return tree
 
 
-def make_cells(methods: dict, seeds, common: list[str], fingerprint=None) -> list[Cell]:
+def recipe_code_key(recipe: str, root: Path) -> str:
+    from corde_rl.utils.source_hash import script_identity
+
+    return script_identity(Path(root) / "recipes" / f"{recipe}.py")["source"]
+
+
+def make_cells(methods: dict, seeds, common: list[str], fingerprint=None, code=None) -> list[Cell]:
     """Every method (name -> {recipe, overrides}) at every seed, seeds outermost (a partial run
     then covers every method at the first seeds). ``fingerprint(recipe, overrides)`` -> str, if
-    given, keys each cell by its full config as well."""
+    given, keys each cell by its full config as well; ``code(recipe)`` -> str, by its code identity."""
     cells = []
     for seed in seeds:
         for name, spec in methods.items():
@@ -63,14 +73,35 @@ def make_cells(methods: dict, seeds, common: list[str], fingerprint=None) -> lis
                 raise ValueError(f"method '{name}': recipe must be one of {sorted(SEED_OVERRIDES)}, got '{spec['recipe']}'")
             overrides = tuple(common) + tuple(spec.get("overrides") or ())
             key = fingerprint(spec["recipe"], [*overrides, *SEED_OVERRIDES[spec["recipe"]](int(seed))]) if fingerprint else ""
-            cells.append(Cell(method=name, recipe=spec["recipe"], seed=int(seed), overrides=overrides, config_key=key))
+            cells.append(Cell(method=name, recipe=spec["recipe"], seed=int(seed), overrides=overrides, config_key=key,
+                              code_key=code(spec["recipe"]) if code else ""))
     return cells
 
 
-def read_cell(cell: Cell, cells_dir: Path) -> dict | None:
+STALE_KEY = "stale_cell"  # set in a cell's metrics when reuse_stale took it from other code
+
+
+def stale_match(cell: Cell, cells_dir: Path) -> Path | None:
+    """A finished directory of the same cell (recipe, overrides, seed, config) built by other code, if any."""
+    want = cell.key(with_code=False)
+    for d in sorted((Path(cells_dir) / cell.method).glob(f"seed{cell.seed}_*")):
+        try:
+            record = json.loads((d / "cell.json").read_text())
+        except (OSError, ValueError):
+            continue
+        if record.get("config_key") == want and (d / "metrics.json").exists() and d != cell.directory(cells_dir):
+            return d
+    return None
+
+
+def read_cell(cell: Cell, cells_dir: Path, reuse_stale: bool = False) -> dict | None:
     """The cell's metrics, or None when it has not finished, or when its metrics.json is damaged (named on
-    stderr and moved aside, so the cell is run again and nothing is deleted)."""
+    stderr and moved aside, so the cell is run again and nothing is deleted). ``reuse_stale``: a finished
+    cell of other code stands in, its metrics marked ``stale_cell``."""
     path = cell.directory(cells_dir) / "metrics.json"
+    if not path.exists() and reuse_stale and (other := stale_match(cell, cells_dir)) is not None:
+        metrics = json.loads((other / "metrics.json").read_text())
+        return metrics | {STALE_KEY: str(other)}
     if not path.exists():
         return None
     try:
@@ -90,6 +121,9 @@ def run_cell(cell: Cell, cells_dir: Path, *, root: Path, cache_dir: Path, thread
     """Runs one cell (its stdout / stderr kept in its directory); raises with the log's tail if it fails."""
     run_dir = cell.directory(cells_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "cell.json").write_text(json.dumps({"method": cell.method, "recipe": cell.recipe, "seed": cell.seed,
+                                                   "overrides": list(cell.overrides), "config_key": cell.key(False),
+                                                   "code_key": cell.code_key}, indent=2))
     env = dict(os.environ) | ({"OMP_NUM_THREADS": str(threads)} if threads else {})
     command = cell.command(root, run_dir, Path(cache_dir).resolve())
     with open(run_dir / "log.txt", "w") as log:
@@ -103,10 +137,10 @@ def run_cell(cell: Cell, cells_dir: Path, *, root: Path, cache_dir: Path, thread
 
 
 def run_missing(cells: list[Cell], cells_dir: Path, *, root: Path, cache_dir: Path, jobs: int = 1,
-                progress: bool = True, max_cells: int | None = None) -> dict:
+                progress: bool = True, max_cells: int | None = None, reuse_stale: bool = False) -> dict:
     """Runs the cells without a finished result (at most ``max_cells``), ``jobs`` at a time (each then on
     one thread). Returns {cell: metrics} for every finished cell; a failing cell is reported, not fatal."""
-    missing = [c for c in cells if read_cell(c, cells_dir) is None][:max_cells]
+    missing = [c for c in cells if read_cell(c, cells_dir, reuse_stale) is None][:max_cells]
     threads = 1 if jobs > 1 else None
     failures = []
     with ThreadPoolExecutor(max(jobs, 1)) as pool, tqdm(total=len(missing), desc="cells", disable=not progress) as bar:
@@ -120,4 +154,4 @@ def run_missing(cells: list[Cell], cells_dir: Path, *, root: Path, cache_dir: Pa
             bar.update()
     for message in failures:
         print(message, file=sys.stderr)
-    return {c: m for c in cells if (m := read_cell(c, cells_dir)) is not None}
+    return {c: m for c in cells if (m := read_cell(c, cells_dir, reuse_stale)) is not None}

@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from corde_rl.benchmark.report import by_method, fmt, label, mean_std, scheme  # noqa: E402
+from corde_rl.benchmark.report import by_method, code_note, fmt, label, mean_std, scheme  # noqa: E402
 
 METHODS = ("diffusion_policy", "vdd", "evidence_only", "corde")
 ROUTES = {"base": "CoRDE on the old tasks (base, K experts)", "incremental": "+ K' experts grown, old experts frozen",
@@ -82,7 +82,7 @@ def multitask_section(task, results: dict, *, seeds, figures: Path, command: str
              "seed 0; identical demos and step budgets; the distilled methods share the teacher's trunk, K and LoRA "
              "settings: VDD's Gaussian components are LoRA experts on the trunk, each mean an expert's one-call plan, "
              "its gate CoRDE's router network). Success is Meta-World's own check; "
-             "the macro mean weighs every task alike.", "",
+             "the macro mean weighs every task alike.", "", *code_note(results),
              "| task | " + " | ".join(label(m) for m in names) + " |", "|---|" + "---|" * len(names)]
     for t in tasks:
         lines.append(f"| {t} | " + " | ".join(fmt(per_task_stat(grouped[m], t)) for m in names) + " |")

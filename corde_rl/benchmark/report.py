@@ -190,6 +190,28 @@ def step_cost_section(latency: dict) -> list[str]:
     return lines + [""]
 
 
+def code_note(results: dict) -> list[str]:
+    """Lines that say, above a table, which code built its cells: one commit, or a warning naming each
+    version and the cells reused from other code (reuse_stale); [] when no cell records its code."""
+    sources = {}
+    for cell, m in results.items():
+        code = m.get("code") or {}
+        git = code.get("git") or {}
+        version = f"{code.get('source', '?')} (commit {str(git.get('commit', '?'))[:10]}{', dirty' if git.get('dirty') else ''})"
+        if code:
+            sources.setdefault(version, []).append(f"{cell.method}/{cell.seed}")
+    stale = sorted(f"{c.method}/{c.seed}" for c, m in results.items() if m.get("stale_cell") or m.get("stale_artefacts"))
+    lines = []
+    if len(sources) == 1:
+        lines.append(f"Every cell below was built by code {next(iter(sources))}.")
+    elif len(sources) > 1:
+        lines.append(f"**Warning: the cells below come from {len(sources)} versions of the code**: "
+                     + "; ".join(f"{v}: {', '.join(sorted(c))}" for v, c in sorted(sources.items())) + ".")
+    if stale:
+        lines.append(f"**Reused from other code (reuse_stale), not rebuilt: {', '.join(stale)}.**")
+    return lines + ([""] if lines else [])
+
+
 def write_report(task, results: dict, *, seeds, latency: dict | None, report: Path, figures: Path, command: str,
                  cell_dirs: dict | None = None, analysis: Path | None = None) -> Path:
     """Writes the Markdown report (and its pictures) from whatever cells have finished."""
@@ -205,7 +227,7 @@ def write_report(task, results: dict, *, seeds, latency: dict | None, report: Pa
              "step budgets). Rerun the command to fill missing cells; finished ones are cached under "
              "`cache/benchmark/cells` and reused. The paper's figures (its hardware and human data, "
              "as printed in the paper) stand in their own columns: they are not ours.", "",
-             f"## {task.title}: success and task entropy", "",
+             f"## {task.title}: success and task entropy", "", *code_note(results),
              "| method | success | task entropy | execution | seeds | paper success | paper entropy |",
              "|---|---|---|---|---|---|---|"]
     for m in MAIN:

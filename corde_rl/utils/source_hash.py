@@ -97,3 +97,13 @@ def code_identity(roots, shallow=()) -> dict:
         rel = path.relative_to(root) if path.is_relative_to(root) else path.name
         digest.update(str(rel).encode() + b"\0" + path.read_bytes() + b"\0")
     return {"source": digest.hexdigest()[:12], "files": len(files), "versions": package_versions(external)}
+
+
+def script_identity(path) -> dict:
+    """``code_identity`` of a script outside the packages (a recipe): its own text and the project modules
+    it imports."""
+    path = Path(path)
+    project, _ = _imports(path, path.stem)
+    ident = code_identity(sorted(project))
+    digest = hashlib.sha256((ident["source"] + "\0").encode() + path.read_bytes())
+    return ident | {"source": digest.hexdigest()[:12], "files": ident["files"] + 1}

@@ -40,3 +40,41 @@ def test_null_settings_do_not_change_a_config_key():
     new = {"eval": {"nfe": 1, "warm_start": 0.2, "noise_persistence": None}, "seeds": [0, None]}
     assert without_nulls(new) == old and config_hash(without_nulls(new)) == config_hash(without_nulls(old))
     assert without_nulls({"eval": {"noise_persistence": 0.8}}) != without_nulls({"eval": {}})
+
+
+def finish(cell, cells_dir, metrics):
+    d = cell.directory(cells_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "cell.json").write_text(json.dumps({"config_key": cell.key(with_code=False), "code_key": cell.code_key}))
+    (d / "metrics.json").write_text(json.dumps(metrics))
+
+
+def test_a_cell_of_other_code_is_rerun_or_reused_flagged_with_reuse_stale(tmp_path):
+    old = make_cells(METHODS, [0], [], code=lambda recipe: "code-a")[1]
+    new = make_cells(METHODS, [0], [], code=lambda recipe: "code-b")[1]
+    assert old.directory(tmp_path) != new.directory(tmp_path)
+    finish(old, tmp_path, {"success_rate": 0.5})
+    assert read_cell(new, tmp_path) is None  # other code: the cell runs again
+    stale = read_cell(new, tmp_path, reuse_stale=True)
+    assert stale["success_rate"] == 0.5 and stale["stale_cell"] == str(old.directory(tmp_path))
+
+
+def test_a_damaged_cell_is_named_set_aside_and_run_again(tmp_path, capsys):
+    cell = make_cells(METHODS, [0], [])[0]
+    finish(cell, tmp_path, {})
+    (cell.directory(tmp_path) / "metrics.json").write_text('{"success_rate": 0.')  # truncated
+    assert read_cell(cell, tmp_path) is None
+    assert "is damaged" in capsys.readouterr().err
+    assert (cell.directory(tmp_path) / "metrics.json.damaged").exists()
+
+
+def test_the_report_says_which_code_built_its_cells():
+    from corde_rl.benchmark.report import code_note
+
+    a, b = make_cells(METHODS, [0, 1], [])[:2]
+    same = {a: {"code": {"source": "s1", "git": {"commit": "abc"}}}, b: {"code": {"source": "s1", "git": {"commit": "abc"}}}}
+    assert code_note(same)[0].startswith("Every cell below was built by code s1 (commit abc")
+    mixed = {a: same[a], b: {"code": {"source": "s2", "git": {"commit": "def", "dirty": True}}, "stale_cell": "x"}}
+    note = " ".join(code_note(mixed))
+    assert "Warning: the cells below come from 2 versions" in note and "s2 (commit def, dirty)" in note
+    assert "Reused from other code (reuse_stale), not rebuilt: corde/0" in note

@@ -96,17 +96,22 @@ def start_run(cfg, experiment: str) -> tuple:
 
 def recipe_keys(hydra_cfg) -> set[str]:
     """The top-level keys the running recipe's own yaml defines (its settings and its default groups)."""
-    import yaml
-
     name = hydra_cfg.job.config_name
     for source in hydra_cfg.runtime.config_sources:
         if source.provider == "main" and source.schema == "file":
             path = Path(source.path.removeprefix("file://")) / f"{name}.yaml"
             if path.is_file():
-                text = yaml.safe_load(path.read_text()) or {}
-                groups = {next(iter(d)) if isinstance(d, dict) else d for d in text.get("defaults", [])}
-                return set(text) | {str(g).split("@")[0].lstrip("/") for g in groups}
+                return yaml_keys(path)
     return set()
+
+
+def yaml_keys(path: Path) -> set[str]:
+    """A recipe yaml's top-level settings and the names of its default groups."""
+    import yaml
+
+    text = yaml.safe_load(Path(path).read_text()) or {}
+    groups = {next(iter(d)) if isinstance(d, dict) else d for d in text.get("defaults", [])}
+    return set(text) | {str(g).split("@")[0].lstrip("/") for g in groups}
 
 
 def check_top_level_keys(cfg, own: set[str]) -> None:

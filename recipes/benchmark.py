@@ -29,7 +29,7 @@ from corde_rl.utils.checkpoint import load_checkpoint
 from corde_rl.utils.timing import median_ms
 from corde_rl.utils.run_record import write_metrics
 
-PARTS = ("table", "latency", "experts")
+PARTS = ("table", "latency", "experts", "scale")
 ROOT = Path(__file__).resolve().parents[1]
 LATENCY_RECORD = "benchmark/latency.json"  # under cache_dir: the latest latency run, read by the report
 CHECKPOINTS = {"checkpoint": ("diffusion_policy", "teacher.pt"), "corde_checkpoint": ("corde", "corde.pt"),
@@ -260,12 +260,26 @@ def experts_part(cfg: DictConfig, device) -> dict:
     return metrics
 
 
+def scale_part(cfg: DictConfig, device) -> dict:
+    """Training throughput (1 and 2 processes), evaluation env-steps/s against workers, memory against K and
+    batch, checkpoint cost: cache/benchmark/scale.json and the "Scaling" section of the report."""
+    from corde_rl.benchmark.scale import run_scale, scale_section
+    from corde_rl.utils.run_record import write_json
+
+    record = run_scale(cfg.scale)
+    write_json(Path(cfg.cache_dir) / "benchmark" / "scale.json", record)
+    text = scale_section(record, "python recipes/benchmark.py part=scale")
+    report = write_section(Path(cfg.table.report), "scale", text)
+    print(f"report: {report}")
+    return {"part": "scale"} | record
+
+
 @hydra.main(config_path="config", config_name="benchmark", version_base="1.3")
 def main(cfg: DictConfig) -> dict:
     if cfg.part not in PARTS:
         raise ValueError(f"part must be one of {PARTS}, got '{cfg.part}'")
     run_dir, device, _ = start_run(cfg, "benchmark")
-    part = {"table": table_part, "latency": latency_part, "experts": experts_part}[cfg.part]
+    part = {"table": table_part, "latency": latency_part, "experts": experts_part, "scale": scale_part}[cfg.part]
     metrics = part(cfg, device)
     metrics = write_metrics(run_dir, metrics)
     print(f"run directory: {run_dir}")

@@ -59,7 +59,7 @@ def test_train_teacher_smoke_writes_checkpoint_metrics_and_plot(teacher_run):
     csvs = list((run_dir / "logs").rglob("*.csv"))
     assert csvs and all(f.read_text().startswith("step,") for f in csvs), "CSV logs without headers"
     loss = next(f for f in csvs if f.name == "loss_diffusion.csv").read_text().splitlines()
-    assert loss[0] == "step,train/loss_diffusion" and len(loss) > 2
+    assert loss[0] == "step,teacher/loss_diffusion" and len(loss) > 2
     assert "teacher NFE" in proc.stdout
 
 

@@ -37,6 +37,20 @@ latency:
   corde_schemes:      # the same CoRDE model timed per control step at more schemes (name -> sampling settings)
     fresh: {warm_start: null, n_action_steps: 4, refine_start: 0.2}  # 2 calls per plan, a plan per 4 steps
     fresh_correlated: {warm_start: null, n_action_steps: 4, refine_start: 0.2, noise_persistence: 0.8}
+scale:                # part=scale: throughput, memory and resume cost (each measurement its own process)
+  train_kinds: [teacher, corde]
+  train_processes: [1, 2]   # 2: torchrun with gloo, the same global batch
+  train_steps: 30
+  train_batch: 64
+  memory_experts: [8, 16, 32]
+  memory_batches: [64, 256]
+  memory_steps: 3
+  resume_steps: 10
+  eval_nfe: 1
+  eval_workers: [1, 2, 4]
+  eval_tasks:
+    - {task: avoiding, n_episodes: 64}
+    - {task: mt10, n_episodes: 40, env: {max_steps: 150}}
 experts_bench:        # part=experts: the LoRA ensemble of distill/corde.yaml's size
   n_experts: 8
   rank: 3

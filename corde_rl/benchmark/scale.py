@@ -1,0 +1,117 @@
+"""``python recipes/benchmark.py part=scale``: training throughput with 1 and 2 processes, evaluation
+env-steps/s against worker processes, peak memory of distillation against K and batch size, and the
+cost of checkpoints and resume; each printed, kept in ``cache/benchmark/scale.json`` and written as the
+"Scaling" section of docs/results.md. Every ratio compares runs of one invocation on one machine."""
+from __future__ import annotations
+
+import datetime
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import torch
+
+from corde_rl.utils.run_record import git_commit
+
+
+def probe(args: list[str], world: int = 1) -> dict:
+    """One ``scale_probe`` run (under torchrun for ``world`` > 1), each process on one thread."""
+    launcher = [sys.executable] if world == 1 else [sys.executable, "-m", "torch.distributed.run", "--standalone",
+                                                     "--nproc_per_node", str(world)]
+    cmd = [*launcher, "-m", "corde_rl.benchmark.scale_probe", *args]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ, OMP_NUM_THREADS="1"), timeout=1800)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def eval_throughput(task_name: str, settings: dict, *, workers: int, n_episodes: int, nfe: int) -> dict:
+    """Env steps per second of one evaluation seed in ``workers`` processes (an untrained default teacher:
+    the policy's compute is that of a trained one)."""
+    from hydra import compose, initialize_config_dir
+
+    from corde_rl.benchmark.scale_probe import CONFIG
+    from corde_rl.builders import Builder
+    from corde_rl.evaluation.seeds import evaluate_policy
+
+    overrides = [f"task={task_name}"] + [f"env.{k}={json.dumps(v).replace(' ', '')}" for k, v in settings.items()]
+    with initialize_config_dir(config_dir=str(CONFIG), version_base="1.3"):
+        cfg = compose(config_name="distill_corde", overrides=overrides)
+    b = Builder(cfg)
+    teacher = b.make_teacher()
+    teacher.set_normalizers(torch.zeros(2, b.task.obs_dim), torch.ones(2, b.task.action_dim) * 0.01)
+    start = time.perf_counter()
+    result = evaluate_policy(teacher.eval(), b.task, n_episodes=n_episodes, seed=0, workers=workers, nfe=nfe,
+                             sampler="ddim")
+    wall = time.perf_counter() - start
+    steps = int(result.lengths.sum())
+    return {"task": task_name, "workers": workers, "n_episodes": n_episodes, "env_steps": steps,
+            "collect_seconds": result.seconds, "wall_seconds": wall, "steps_per_s": steps / result.seconds,
+            "steps_per_s_with_start": steps / wall}
+
+
+def run_scale(s) -> dict:
+    """Every measurement of ``s`` (the benchmark config's ``scale`` group)."""
+    out = {"date": datetime.date.today().isoformat(), "git": git_commit(), "cpus": os.cpu_count(),
+           "train": [], "memory": [], "resume": [], "eval": []}
+    for kind in s.train_kinds:
+        for world in s.train_processes:
+            row = probe(["train", "--kind", kind, "--steps", str(s.train_steps), "--batch", str(s.train_batch)], world)
+            out["train"].append(row)
+            print(f"train {kind}: {world} process(es), batch {s.train_batch}: {row['samples_per_s']:.0f} samples/s")
+    for k in s.memory_experts:
+        for batch in s.memory_batches:
+            row = probe(["train", "--kind", "corde", "--steps", str(s.memory_steps), "--batch", str(batch),
+                         "--experts", str(k)])
+            out["memory"].append(row)
+            print(f"memory: K {k}, batch {batch}: peak {row['peak_rss_mb']:.0f} MB "
+                  f"(+{row['peak_rss_mb'] - row['baseline_rss_mb']:.0f} over the built models)")
+    with tempfile.TemporaryDirectory() as scratch:
+        for kind in s.train_kinds:
+            row = probe(["resume", "--kind", kind, "--steps", str(s.resume_steps), "--batch", str(s.train_batch),
+                         "--scratch", scratch])
+            out["resume"].append(row)
+            print(f"resume {kind}: {row['ms_per_checkpoint']:.1f} ms per checkpoint ({row['checkpoint_mb']:.1f} MB), "
+                  f"{row['ms_per_step']:.1f} ms per step, overhead at every 500 steps {100 * row['overhead_at_500']:.3f} %")
+    for spec in s.eval_tasks:
+        for workers in s.eval_workers:
+            row = eval_throughput(spec.task, dict(spec.get("env") or {}), workers=int(workers),
+                                  n_episodes=int(spec.n_episodes), nfe=int(s.eval_nfe))
+            out["eval"].append(row)
+            print(f"eval {spec.task}: {workers} worker(s): {row['steps_per_s']:.0f} env-steps/s "
+                  f"({row['steps_per_s_with_start']:.0f} with start-up)")
+    return out
+
+
+def scale_section(record: dict, command: str) -> str:
+    git = record.get("git") or {}
+    head = (f"`{command}` on {record['date']} (commit {str(git.get('commit', '?'))[:10]}"
+            f"{', uncommitted changes' if git.get('dirty') else ''}; {record['cpus']} CPU cores, each process one "
+            "thread; Avoiding's default models on synthetic episodes of its shapes).")
+    lines = ["# Scaling", "", head, "", "## Training throughput (same global batch)", "",
+             "| model | processes | samples/s | x one process |", "|---|---|---|---|"]
+    base = {r["kind"]: r["samples_per_s"] for r in record["train"] if r["world_size"] == 1}
+    for r in record["train"]:
+        lines.append(f"| {r['kind']} | {r['world_size']} | {r['samples_per_s']:.0f} | "
+                     f"{r['samples_per_s'] / base[r['kind']]:.2f} |")
+    lines += ["", "## Evaluation env-steps/s against worker processes (MultiSyncCollector)", "",
+              "| task | episodes | workers | env-steps/s (collection) | with start-up | x one worker |", "|---|---|---|---|---|---|"]
+    one = {r["task"]: r["steps_per_s"] for r in record["eval"] if r["workers"] == 1}
+    for r in record["eval"]:
+        lines.append(f"| {r['task']} | {r['n_episodes']} | {r['workers']} | {r['steps_per_s']:.0f} | "
+                     f"{r['steps_per_s_with_start']:.0f} | {r['steps_per_s'] / one[r['task']]:.2f} |")
+    lines += ["", "## Peak memory of distillation (CoRDE, one process)", "",
+              "| K | batch | peak RSS MB | over the built models MB |", "|---|---|---|---|"]
+    for r in record["memory"]:
+        lines.append(f"| {r['experts']} | {r['batch']} | {r['peak_rss_mb']:.0f} | "
+                     f"{r['peak_rss_mb'] - r['baseline_rss_mb']:.0f} |")
+    lines += ["", "## Checkpoints and resume", "",
+              "| model | ms per step | ms per checkpoint | checkpoint MB | ms to load (resume) | overhead at checkpoint_every=500 |",
+              "|---|---|---|---|---|---|"]
+    for r in record["resume"]:
+        lines.append(f"| {r['kind']} | {r['ms_per_step']:.1f} | {r['ms_per_checkpoint']:.1f} | {r['checkpoint_mb']:.2f} | "
+                     f"{r['ms_to_load']:.1f} | {100 * r['overhead_at_500']:.3f} % |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,124 @@
+"""One scaling measurement in its own process (``benchmark.py part=scale`` runs it, under torchrun for 2 ranks):
+
+    python -m corde_rl.benchmark.scale_probe train --kind corde --steps 20 --batch 64 --experts 8
+    python -m corde_rl.benchmark.scale_probe resume --kind teacher
+
+Models are the Avoiding defaults (the recipe's composed config: teacher d 64 / 2 layers, CoRDE's distill
+settings) on synthetic episodes of Avoiding's shapes; throughput and memory do not depend on the data.
+Rank 0 prints one JSON line.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import time
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict
+
+from corde_rl.utils import distributed, seed_everything
+
+CONFIG = Path(__file__).resolve().parents[2] / "recipes" / "config"
+
+
+def peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: KiB
+
+
+def synthetic_episodes(obs_dim: int, action_dim: int, n: int = 64, length: int = 100) -> TensorDict:
+    g = torch.Generator().manual_seed(0)
+    obs = torch.cumsum(0.01 * torch.randn(n, length, obs_dim, generator=g), 1)
+    action = 0.01 * torch.randn(n, length, action_dim, generator=g)
+    return TensorDict({"observation": obs.reshape(-1, obs_dim), "action": action.reshape(-1, action_dim),
+                       "episode": torch.arange(n).repeat_interleave(length), "step": torch.arange(length).repeat(n)},
+                      [n * length])
+
+
+def setup(kind: str, batch: int, experts: int):
+    """(update closure factory, modules) for ``kind`` at the recipe's default settings."""
+    from hydra import compose, initialize_config_dir
+
+    from corde_rl.builders import Builder
+    from corde_rl.concepts.autocgp import AutoCGPEncoder
+    from corde_rl.data.replay import make_replay_buffer
+
+    with initialize_config_dir(config_dir=str(CONFIG), version_base="1.3"):
+        cfg = compose(config_name="distill_corde", overrides=[f"distill.n_experts={experts}", "progress=false"])
+    b = Builder(cfg)
+    data = synthetic_episodes(b.task.obs_dim, b.task.action_dim)
+    world = distributed.current().world_size
+    buffer = make_replay_buffer(data, n_obs_steps=int(cfg.data.n_obs_steps), horizon=int(cfg.data.horizon),
+                                batch_size=batch // world)
+    teacher = b.make_teacher()
+    teacher.set_normalizers(data["observation"], data["action"])
+    if kind == "teacher":
+        return cfg, teacher, buffer, None
+    encoder = AutoCGPEncoder(obs_dim=b.task.obs_dim, n_obs_steps=int(cfg.data.n_obs_steps),
+                             n_concepts=int(cfg.concepts.n_concepts), d_model=int(cfg.concepts.d_model))
+    encoder.set_normalizer(data["observation"])
+    policy = b.corde_policy(teacher.eval(), encoder.eval().requires_grad_(False))
+    return cfg, policy, buffer, b
+
+
+def train(kind: str, steps: int, batch: int, experts: int, checkpoint=None) -> dict:
+    from corde_rl.modules.mapping_step import MappingUpdate
+    from corde_rl.objectives.corde import CoRDELoss
+    from corde_rl.training import train_corde, train_diffusion_policy
+
+    cfg, model, buffer, b = setup(kind, batch, experts)
+    baseline = peak_rss_mb()
+    start = time.perf_counter()
+    if kind == "teacher":
+        train_diffusion_policy(model, buffer, steps=steps, warmup=2, progress=False, checkpoint=checkpoint,
+                               log_every=10 ** 9)
+    else:
+        d = cfg.distill
+        loss = CoRDELoss(float(d.data_weight), str(d.loss_weighting), model.teacher.schedule, str(d.router_target))
+        train_corde(b.corde_pipeline(model), loss, policy=model, buffer=buffer, steps=steps, progress=False,
+                    hooks=[MappingUpdate(model.prior)], checkpoint=checkpoint, log_every=10 ** 9)
+    seconds = time.perf_counter() - start
+    return {"kind": kind, "steps": steps, "batch": batch, "experts": experts, "seconds": seconds,
+            "samples_per_s": steps * batch / seconds, "world_size": distributed.current().world_size,
+            "threads": torch.get_num_threads(), "baseline_rss_mb": baseline, "peak_rss_mb": peak_rss_mb()}
+
+
+def resume_cost(kind: str, steps: int, batch: int, experts: int, scratch: Path) -> dict:
+    """Training time per step without checkpoints, and with a checkpoint at every step (save cost), the
+    checkpoint's size and the time to load it back (one resume)."""
+    from corde_rl.training.loop import CheckpointSpec
+
+    plain = train(kind, steps, batch, experts)
+    path = scratch / f"{kind}_state.pt"
+    saving = train(kind, steps, batch, experts, CheckpointSpec(path, every=1))
+    start = time.perf_counter()
+    torch.load(path, weights_only=False)
+    load_s = time.perf_counter() - start
+    per_step, per_save = plain["seconds"] / steps, (saving["seconds"] - plain["seconds"]) / max(steps - 1, 1)
+    return {"kind": kind, "ms_per_step": 1000 * per_step, "ms_per_checkpoint": 1000 * per_save,
+            "checkpoint_mb": path.stat().st_size / 2 ** 20, "ms_to_load": 1000 * load_s,
+            "overhead_at_500": per_save / (500 * per_step)}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser()
+    p.add_argument("what", choices=("train", "resume"))
+    p.add_argument("--kind", choices=("teacher", "corde"), default="teacher")
+    p.add_argument("--steps", type=int, default=20)
+    p.add_argument("--batch", type=int, default=64)
+    p.add_argument("--experts", type=int, default=8)
+    p.add_argument("--scratch", default="/tmp")
+    a = p.parse_args()
+    strategy = distributed.init_distributed("cpu")
+    seed_everything(0)
+    if a.what == "train":
+        out = train(a.kind, a.steps, a.batch, a.experts)
+    else:
+        out = resume_cost(a.kind, a.steps, a.batch, a.experts, Path(a.scratch))
+    if strategy.is_main:
+        print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()

@@ -159,6 +159,7 @@ class Builder:
         self.resume = bool(cfg.get("resume", False))
         self.checkpoint_every = int(cfg.get("checkpoint_every", 0) or 0)
         self.reuse_stale = bool(cfg.get("reuse_stale", False))
+        self.retrain = {str(k) for k in (cfg.get("retrain") or ())}
         self.check_task_names()
 
     def check_task_names(self) -> None:
@@ -202,6 +203,7 @@ class Builder:
         return code_identity(roots, shallow=("corde_rl.builders",))
 
     def _cached(self, kind: str, *, config, build, upstream=None, rebuild: bool = False, collective: bool = True):
+        rebuild = rebuild or kind in self.retrain or "all" in self.retrain
         return cached(self.cache_dir, kind, config=config, build=build, upstream=upstream, rebuild=rebuild,
                       code=self.code(kind), reuse_stale=self.reuse_stale, collective=collective)
 

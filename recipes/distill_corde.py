@@ -43,9 +43,9 @@ def main(cfg: DictConfig) -> dict:
     run_dir, device, logger = start_run(cfg, "distill_corde")
     b = Builder(cfg, device=device, logger=logger)
     dataset = b.demos()
-    teacher = b.teacher(retrain=bool(cfg.retrain))
+    teacher = b.teacher()
     encoder = b.concept_encoder()
-    policy = b.corde(teacher, encoder, retrain=bool(cfg.retrain_corde))
+    policy = b.corde(teacher, encoder)
     if not b.strategy.is_main:  # data parallel: the other ranks trained; rank 0 evaluates and reports
         return {}
     sampling = b.corde_sampling()

@@ -52,18 +52,17 @@ def main(cfg: DictConfig) -> dict:
     if not old:
         raise ValueError("incremental.new_tasks names every task: no old tasks to distil the base model on")
     b.demos()
-    teacher = b.teacher(retrain=bool(cfg.retrain))
+    teacher = b.teacher()
     encoder = b.concept_encoder()
-    retrain = bool(cfg.retrain_corde)
     base_cfg = OmegaConf.merge(cfg.distill, {"n_experts": int(inc.base_experts), "tasks": old})
-    base = b.corde(teacher, encoder, retrain=retrain, distill=base_cfg)
+    base = b.corde(teacher, encoder, distill=base_cfg)
     routes = {"base": {"path": b.corde_path, "fingerprint": b.fingerprints["corde"], "policy": base}}
     art, grown = b.grown_corde(base, base_fingerprint=routes["base"]["fingerprint"], teacher=teacher, encoder=encoder,
-                               old_tasks=old, retrain=retrain)
+                               old_tasks=old)
     routes["incremental"] = {"path": art.path / "corde.pt", "fingerprint": art.fingerprint, "policy": grown}
     if inc.retrain_all:
         full_cfg = OmegaConf.merge(cfg.distill, {"n_experts": int(inc.base_experts) + int(inc.new_experts)})
-        full = b.corde(teacher, encoder, retrain=retrain, distill=full_cfg)
+        full = b.corde(teacher, encoder, distill=full_cfg)
         routes["retrain_all"] = {"path": b.corde_path, "fingerprint": b.fingerprints["corde"], "policy": full}
     if not b.strategy.is_main:  # data parallel: the other ranks trained; rank 0 evaluates and reports
         return {}

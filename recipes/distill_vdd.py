@@ -18,8 +18,8 @@ def main(cfg: DictConfig) -> dict:
     run_dir, device, logger = start_run(cfg, "distill_vdd")
     b = Builder(cfg, device=device, logger=logger)
     dataset = b.demos()
-    teacher = b.teacher(retrain=bool(cfg.retrain))
-    policy = b.vdd(teacher, retrain=bool(cfg.retrain_vdd))
+    teacher = b.teacher()
+    policy = b.vdd(teacher)
     if not b.strategy.is_main:  # data parallel: the other ranks trained; rank 0 evaluates and reports
         return {}
     shutil.copy2(b.vdd_path, run_dir / "vdd.pt")

@@ -20,7 +20,7 @@ def main(cfg: DictConfig) -> dict:
     run_dir, device, logger = start_run(cfg, "train_teacher")
     b = Builder(cfg, device=device, logger=logger)
     b.demos()
-    teacher = b.teacher(retrain=bool(cfg.retrain))
+    teacher = b.teacher()
     if not b.strategy.is_main:  # data parallel: the other ranks trained; rank 0 evaluates and reports
         return {}
     print(f"teacher: {b.teacher_path}")

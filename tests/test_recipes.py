@@ -330,3 +330,14 @@ def test_metaworld_mt10_through_the_recipes(tmp_path):
         assert torch.equal(old_layer.lora_b, new_layer.lora_b[:6])  # the old experts, frozen
     assert inc["params_added"] == sum(p[6:].numel() for p in grown.experts.lora_parameters()) + 2 * 129
     assert inc["steps_over_retrain_all"] == pytest.approx(0.3)
+
+
+def test_retrain_rebuilds_only_the_kinds_it_names(tmp_path):
+    common = ("budget=smoke", f"cache_dir={tmp_path / 'cache'}", "progress=false", "eval.n_episodes=2",
+              "eval_teacher=false")
+    run_recipe("distill_corde", *common, f"hydra.run.dir={tmp_path / 'a'}")
+    built = {k: sorted(p.stat().st_mtime_ns for p in finished(tmp_path / "cache" / k))
+             for k in ("demos", "teacher", "concepts", "corde")}
+    run_recipe("distill_corde", *common, "retrain=[corde]", f"hydra.run.dir={tmp_path / 'b'}")
+    again = {k: sorted(p.stat().st_mtime_ns for p in finished(tmp_path / "cache" / k)) for k in built}
+    assert {k for k in built if built[k] != again[k]} == {"corde"}

@@ -26,6 +26,7 @@ MAPPING_INITS = ("uniform", "identity", "assignment")  # ConceptPriorNet(mapping
 FRESH_TARGETS = ("fresh_start", "pure_noise")  # make_corde_pipeline(fresh_target=...)
 VDD_GATES = ("sample", "argmax")  # VDDPolicy.GATES
 VDD_BACKBONES = ("own", "trunk")  # VDDPolicy.BACKBONES
+ARTEFACT_KINDS = ("demos", "teacher", "concepts", "corde", "vdd")  # corde_rl.utils.cache.ARTEFACT_VERSIONS
 MODEL_KINDS = {  # denoiser kind -> its settings and their defaults (DiffusionTransformer, MLPDenoiser)
     "transformer": {"d_model": 64, "n_layers": 2, "n_heads": 4, "mlp_mult": 4},
     "mlp": {"hidden": 256, "n_layers": 4},
@@ -55,10 +56,13 @@ class RunConfig(Config):
     resume: bool = False  # continue a killed build from its training checkpoint
     checkpoint_every: int = 500  # training steps between checkpoints (0: none)
     reuse_stale: bool = False  # reuse a cached artefact built by other code (flagged in every report)
+    retrain: tuple[str, ...] = ()  # artefact kinds to build anew even when cached: [teacher, corde], or [all]
 
     def check(self) -> None:
         at_least(self, "seed", low=0)
         at_least(self, "checkpoint_every", low=0)
+        need(self, "retrain", set(self.retrain) <= set(ARTEFACT_KINDS) | {"all"},
+             f"must list artefact kinds to rebuild, from {list(ARTEFACT_KINDS)} (or [all]), e.g. retrain=[teacher]")
         need(self, "device", is_device(self.device), "must be auto or a torch device (cpu, cuda, cuda:1, mps, ...)")
         need(self, "cache_dir", bool(self.cache_dir), "must be a non-empty path")
 

@@ -202,7 +202,7 @@ class TrainingLoop:
                 logged |= {f"lr_{k}": self.lr(k) for k in self.optimizers}
                 bar.set_postfix({k: f"{v:.4g}" for k, v in list(logged.items())[:3]})
                 if self.logger is not None and self.strategy.is_main:
-                    log_metrics(self.logger, {f"{self.name}/{k}": v for k, v in logged.items()}, step)  # teacher/loss_diffusion, corde/ppl, ...
+                    log_metrics(self.logger, {f"{self.name}/{k}": v for k, v in logged.items()}, step)
             if self.checkpoint is not None and self.checkpoint.every and (step + 1) % self.checkpoint.every == 0 \
                     and step + 1 < self.steps:
                 self.save(step + 1)

@@ -19,8 +19,7 @@ progress: true
 resume: false         # true: a killed build continues from its last training checkpoint (bit-identical)
 checkpoint_every: 500 # training steps between checkpoints in cache/<kind>/<fingerprint>.resume (0: none)
 reuse_stale: false    # true: reuse an artefact built by other code (same config), flagged in every report
-retrain: false        # retrain the teacher even when cached
-retrain_corde: false  # redistil CoRDE even when cached
+retrain: []           # artefact kinds built anew even when cached, e.g. [teacher, corde] (demos, concepts, vdd; [all])
 eval_teacher: true    # also evaluate the teacher on the same seeds (teacher_* in metrics.json)
 
 hydra:

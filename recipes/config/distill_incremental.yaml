@@ -21,8 +21,7 @@ progress: true
 resume: false         # true: a killed build continues from its last training checkpoint (bit-identical)
 checkpoint_every: 500 # training steps between checkpoints in cache/<kind>/<fingerprint>.resume (0: none)
 reuse_stale: false    # true: reuse an artefact built by other code (same config), flagged in every report
-retrain: false        # retrain the teacher even when cached
-retrain_corde: false  # redistil every CoRDE model of this run even when cached
+retrain: []           # artefact kinds built anew even when cached, e.g. [teacher, corde] (demos, concepts, vdd; [all])
 incremental:
   new_tasks: [peg-insert-side-v3, window-open-v3, window-close-v3]  # MT10's last three; the others are old
   base_experts: 6     # K on the old tasks (the base model: distill/* with n_experts and tasks set)

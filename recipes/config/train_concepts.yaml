@@ -14,6 +14,7 @@ progress: true
 resume: false         # true: a killed build continues from its last training checkpoint (bit-identical)
 checkpoint_every: 500 # training steps between checkpoints in cache/<kind>/<fingerprint>.resume (0: none)
 reuse_stale: false    # true: reuse an artefact built by other code (same config), flagged in every report
+retrain: []           # artefact kinds built anew even when cached, e.g. [teacher, corde] (demos, concepts, vdd; [all])
 
 hydra:
   run:

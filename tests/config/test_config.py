@@ -128,7 +128,10 @@ def test_choices_match_the_modules():
     from corde_rl.policies.vdd import VDDPolicy
     from corde_rl.utils.logging import BACKENDS
 
+    from corde_rl.utils.cache import ARTEFACT_VERSIONS
+
     assert set(schema.CONCEPT_KINDS) == set(CONCEPT_KINDS) and set(schema.BACKENDS) == set(BACKENDS)
+    assert set(schema.ARTEFACT_KINDS) == set(ARTEFACT_VERSIONS)
     assert set(schema.LAMBDA_MODES) == set(PosteriorNet.LAMBDA_MODES)
     assert set(schema.LOSS_WEIGHTINGS) == set(CoRDELoss.WEIGHTINGS)
     assert set(schema.ROUTER_TARGETS) == set(CoRDELoss.ROUTER_TARGETS)

@@ -546,4 +546,4 @@ class Builder:
         sampling = self.eval_sampling() if sampling is None else sampling
         return evaluate_over_seeds(policy, self.task, seeds=list(e.seeds), n_episodes=int(e.n_episodes),
                                    device=self.device, progress=self.progress, workers=int(e.get("workers", 1)),
-                                   **sampling)
+                                   backend=str(e.get("backend", "multiprocess")), **sampling)

@@ -42,6 +42,7 @@ def main(cfg: DictConfig) -> dict:
     summary, per_seed, results = evaluate_over_seeds(policy, task, seeds=list(cfg.eval.seeds),
                                                      n_episodes=int(cfg.eval.n_episodes), device=device,
                                                      progress=bool(cfg.progress), workers=int(cfg.eval.workers),
+                                                     backend=str(cfg.eval.backend),
                                                      **sampling)
     save_rollout_artefacts(task, results[0], run_dir=run_dir,
                            title=f"NFE {summary['nfe']} ({summary['sampler']}): success "

@@ -26,6 +26,7 @@ MAPPING_INITS = ("uniform", "identity", "assignment")  # ConceptPriorNet(mapping
 FRESH_TARGETS = ("fresh_start", "pure_noise")  # make_corde_pipeline(fresh_target=...)
 VDD_GATES = ("sample", "argmax")  # VDDPolicy.GATES
 VDD_BACKBONES = ("own", "trunk")  # VDDPolicy.BACKBONES
+EVAL_BACKENDS = ("multiprocess", "ray")  # corde_rl.evaluation.parallel.BACKENDS
 ARTEFACT_KINDS = ("demos", "teacher", "concepts", "corde", "vdd")  # corde_rl.utils.cache.ARTEFACT_VERSIONS
 MODEL_KINDS = {  # denoiser kind -> its settings and their defaults (DiffusionTransformer, MLPDenoiser)
     "transformer": {"d_model": 64, "n_layers": 2, "n_heads": 4, "mlp_mult": 4},
@@ -232,9 +233,11 @@ class EvalConfig(Config):
     refine_start: float | None = None
     noise_persistence: float | None = None
     workers: int = 1
+    backend: str = "multiprocess"
 
     def check(self) -> None:
         positive(self, "n_episodes", "workers")
+        one_of(self, "backend", EVAL_BACKENDS)
         need(self, "workers", self.n_episodes % self.workers == 0,
              f"must divide eval.n_episodes={self.n_episodes} (each worker process runs an equal block of episodes)")
         need(self, "seeds", bool(self.seeds) and min(self.seeds) >= 0, "must be a non-empty list of integers >= 0")

@@ -1,4 +1,4 @@
-"""Evaluation in worker processes through TorchRL's ``MultiSyncCollector``.
+"""Evaluation in worker processes through TorchRL's ``MultiSyncCollector`` (or ``RayCollector``).
 
 The episodes of one evaluation are split into ``workers`` equal blocks. Worker b builds its block's
 natively batched env and its own actor, both seeded ``block_seed(seed, b)``, exactly as
@@ -44,17 +44,47 @@ def block_env(task, policy, *, sampling: dict, n_envs: int, seed: int, device: s
     return env
 
 
+BACKENDS = ("multiprocess", "ray")
+
+
+class _Flattened:
+    """A collector whose [workers, n, T] batches are read as [workers * n, T] (RayCollector stacks them)."""
+
+    def __init__(self, collector):
+        self.collector = collector
+
+    def __iter__(self):
+        for batch in self.collector:
+            yield batch.reshape(-1, batch.shape[-1]) if batch.ndim == 3 else batch
+
+    def shutdown(self):
+        self.collector.shutdown()
+
+
 def evaluate_in_workers(policy, task, *, n_episodes: int, seeds: list[int], device="cpu", steps_per_batch: int = 50,
-                        **sampling) -> RolloutResult:
-    """``n_episodes`` episodes in ``len(seeds)`` worker processes, worker b's block seeded ``seeds[b]``."""
+                        backend: str = "multiprocess", **sampling) -> RolloutResult:
+    """``n_episodes`` episodes in ``len(seeds)`` workers, worker b's block seeded ``seeds[b]``: processes of this
+    machine (``multiprocess``: ``MultiSyncCollector``) or Ray actors (``ray``: ``RayCollector``, a local Ray
+    instance unless one is running; across machines start Ray's cluster and it places them)."""
+    if backend not in BACKENDS:
+        raise ValueError(f"eval.backend must be one of {BACKENDS}, got '{backend}'")
     sizes = split(n_episodes, len(seeds))
     policy = policy.to("cpu").eval() if str(device) == "cpu" else policy.eval()
     envs = [partial(block_env, task, policy, sampling=sampling, n_envs=n, seed=int(s), device=str(device))
             for n, s in zip(sizes, seeds)]
     actors = [partial(block_actor, policy, sampling, int(s)) for s in seeds]
     per = collector_steps(steps_per_batch, task.max_steps)
-    collector = MultiSyncCollector(envs, policy_factory=actors, frames_per_batch=n_episodes * per,
-                                   total_frames=n_episodes * -(-task.max_steps // per) * per, cat_results=0,
-                                   trust_policy=True, device=device, num_sub_threads=1)
+    frames = dict(frames_per_batch=n_episodes * per, total_frames=n_episodes * -(-task.max_steps // per) * per)
+    if backend == "ray":
+        from torchrl.collectors import Collector
+        from torchrl.collectors.distributed import RayCollector
+
+        collector = _Flattened(RayCollector(envs, policy_factory=actors, num_collectors=len(seeds), sync=True,
+                                            collector_class=Collector, collector_kwargs={"trust_policy": True},
+                                            ray_init_config={"num_cpus": len(seeds), "include_dashboard": False,
+                                                             "log_to_driver": False}, **frames))
+    else:
+        collector = MultiSyncCollector(envs, policy_factory=actors, cat_results=0, trust_policy=True, device=device,
+                                       num_sub_threads=1, **frames)
     return collect_first_episodes(collector, n_episodes, max_steps=task.max_steps, failure_keys=task.failure_keys,
                                   group_key=task.group_key)

@@ -51,7 +51,7 @@ def block_seed(seed: int, block: int) -> int:
 
 
 def evaluate_policy(policy, task, *, n_episodes: int, seed: int, device="cpu", workers: int = 1,
-                    **sampling) -> RolloutResult:
+                    backend: str = "multiprocess", **sampling) -> RolloutResult:
     """``n_episodes`` batched episodes of ``policy`` on ``task``'s env (``sampling``: ``SAMPLING_KEYS``),
     in blocks of at most ``task.max_envs`` envs (one after another, each block seeded by ``block_seed``),
     or, with ``workers`` > 1, in that many equal blocks at once, one per worker process
@@ -59,7 +59,7 @@ def evaluate_policy(policy, task, *, n_episodes: int, seed: int, device="cpu", w
     if workers > 1:
         from corde_rl.evaluation.parallel import evaluate_in_workers
 
-        return evaluate_in_workers(policy, task, n_episodes=n_episodes, device=device,
+        return evaluate_in_workers(policy, task, n_episodes=n_episodes, device=device, backend=backend,
                                    seeds=[block_seed(seed, b) for b in range(workers)], **sampling)
     size = int(task.max_envs or n_episodes)
     results = []
@@ -93,7 +93,8 @@ def summarise_per_task(per_seed: list[dict], names: list[str]) -> dict:
 
 
 def evaluate_over_seeds(policy, task, *, seeds, n_episodes: int, device="cpu", progress: bool = True,
-                        workers: int = 1, **sampling) -> tuple[dict, list[dict], list[RolloutResult]]:
+                        workers: int = 1, backend: str = "multiprocess",
+                        **sampling) -> tuple[dict, list[dict], list[RolloutResult]]:
     """Every seed in ``seeds``: (summary with the sampling actually used, per-seed metrics, results)."""
     seeds = [int(s) for s in seeds]
     if not seeds:
@@ -102,7 +103,7 @@ def evaluate_over_seeds(policy, task, *, seeds, n_episodes: int, device="cpu", p
     nfe = fresh_plan_nfe(policy, sampling.get("nfe"), sampling.get("fresh_start"), sampling.get("refine_start"))
     for seed in tqdm(seeds, desc=f"eval nfe={nfe}", mininterval=2.0, disable=not progress):
         res = evaluate_policy(policy, task, n_episodes=n_episodes, seed=seed, device=device, workers=workers,
-                              **sampling)
+                              backend=backend, **sampling)
         per_seed.append(res.metrics(task.n_modes, task.groups) | {"seed": seed})
         results.append(res)
     n_action_steps = int(sampling.get("n_action_steps") or policy.n_action_steps)

@@ -132,6 +132,9 @@ def test_choices_match_the_modules():
 
     assert set(schema.CONCEPT_KINDS) == set(CONCEPT_KINDS) and set(schema.BACKENDS) == set(BACKENDS)
     assert set(schema.ARTEFACT_KINDS) == set(ARTEFACT_VERSIONS)
+    from corde_rl.evaluation.parallel import BACKENDS as EVAL_BACKENDS
+
+    assert set(schema.EVAL_BACKENDS) == set(EVAL_BACKENDS)
     assert set(schema.LAMBDA_MODES) == set(PosteriorNet.LAMBDA_MODES)
     assert set(schema.LOSS_WEIGHTINGS) == set(CoRDELoss.WEIGHTINGS)
     assert set(schema.ROUTER_TARGETS) == set(CoRDELoss.ROUTER_TARGETS)

@@ -35,3 +35,12 @@ def test_workers_must_split_the_episodes_evenly(policy):
     task = get_task("avoiding", max_steps=10)
     with pytest.raises(ValueError, match="eval.workers=3 must divide eval.n_episodes=8"):
         evaluate_over_seeds(policy, task, seeds=[0], n_episodes=8, workers=3, progress=False, nfe=1)
+
+
+def test_the_ray_backend_gives_the_same_episodes(policy):
+    pytest.importorskip("ray", reason="the Ray backend needs `pip install ray` (not part of corde-rl[all])")
+    task = get_task("avoiding", max_steps=20)
+    task.max_envs = 4
+    serial = evaluate_policy(policy, task, n_episodes=8, seed=5, nfe=1, sampler="ddim")
+    remote = evaluate_policy(policy, task, n_episodes=8, seed=5, workers=2, backend="ray", nfe=1, sampler="ddim")
+    assert np.array_equal(serial.lengths, remote.lengths) and np.array_equal(serial.success, remote.success)

@@ -13,3 +13,5 @@ fresh_start: null     # a plan without a warm chunk starts from noise at this fr
                       # (null: the last step); few-step students need a well-conditioned first step
 workers: 1            # worker processes (TorchRL MultiSyncCollector), each an equal block of the episodes with
                       # its own env and actor, seeded as the one-process blocks: the same episodes, in parallel
+backend: multiprocess # workers as processes of this machine (MultiSyncCollector), or ray (RayCollector: a local
+                      # Ray instance, or the running Ray cluster across machines; pip install ray)

@@ -10,9 +10,6 @@ import os
 import subprocess
 import sys
 import tempfile
-import time
-
-import torch
 
 from corde_rl.utils.run_record import git_commit
 
@@ -26,31 +23,6 @@ def probe(args: list[str], world: int = 1) -> dict:
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
     return json.loads(proc.stdout.strip().splitlines()[-1])
-
-
-def eval_throughput(task_name: str, settings: dict, *, workers: int, n_episodes: int, nfe: int) -> dict:
-    """Env steps per second of one evaluation seed in ``workers`` processes (an untrained default teacher:
-    the policy's compute is that of a trained one)."""
-    from hydra import compose, initialize_config_dir
-
-    from corde_rl.benchmark.scale_probe import CONFIG
-    from corde_rl.builders import Builder
-    from corde_rl.evaluation.seeds import evaluate_policy
-
-    overrides = [f"task={task_name}"] + [f"env.{k}={json.dumps(v).replace(' ', '')}" for k, v in settings.items()]
-    with initialize_config_dir(config_dir=str(CONFIG), version_base="1.3"):
-        cfg = compose(config_name="distill_corde", overrides=overrides)
-    b = Builder(cfg)
-    teacher = b.make_teacher()
-    teacher.set_normalizers(torch.zeros(2, b.task.obs_dim), torch.ones(2, b.task.action_dim) * 0.01)
-    start = time.perf_counter()
-    result = evaluate_policy(teacher.eval(), b.task, n_episodes=n_episodes, seed=0, workers=workers, nfe=nfe,
-                             sampler="ddim")
-    wall = time.perf_counter() - start
-    steps = int(result.lengths.sum())
-    return {"task": task_name, "workers": workers, "n_episodes": n_episodes, "env_steps": steps,
-            "collect_seconds": result.seconds, "wall_seconds": wall, "steps_per_s": steps / result.seconds,
-            "steps_per_s_with_start": steps / wall}
 
 
 def run_scale(s) -> dict:
@@ -78,8 +50,9 @@ def run_scale(s) -> dict:
                   f"{row['ms_per_step']:.1f} ms per step, overhead at every 500 steps {100 * row['overhead_at_500']:.3f} %")
     for spec in s.eval_tasks:
         for workers in s.eval_workers:
-            row = eval_throughput(spec.task, dict(spec.get("env") or {}), workers=int(workers),
-                                  n_episodes=int(spec.n_episodes), nfe=int(s.eval_nfe))
+            env = json.dumps(dict(spec.get("env") or {}))
+            row = probe(["eval", "--task", str(spec.task), "--env", env, "--workers", str(workers),
+                         "--episodes", str(spec.n_episodes), "--nfe", str(s.eval_nfe)])
             out["eval"].append(row)
             print(f"eval {spec.task}: {workers} worker(s): {row['steps_per_s']:.0f} env-steps/s "
                   f"({row['steps_per_s_with_start']:.0f} with start-up)")

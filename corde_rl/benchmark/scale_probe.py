@@ -2,6 +2,7 @@
 
     python -m corde_rl.benchmark.scale_probe train --kind corde --steps 20 --batch 64 --experts 8
     python -m corde_rl.benchmark.scale_probe resume --kind teacher
+    python -m corde_rl.benchmark.scale_probe eval --task mt10 --env '{"max_steps": 150}' --workers 2 --episodes 40
 
 Models are the Avoiding defaults (the recipe's composed config: teacher d 64 / 2 layers, CoRDE's distill
 settings) on synthetic episodes of Avoiding's shapes; throughput and memory do not depend on the data.
@@ -101,9 +102,38 @@ def resume_cost(kind: str, steps: int, batch: int, experts: int, scratch: Path) 
             "overhead_at_500": per_save / (500 * per_step)}
 
 
+def eval_throughput(task_name: str, settings: dict, *, workers: int, n_episodes: int, nfe: int) -> dict:
+    """Env steps per second of one evaluation seed in ``workers`` processes (an untrained default teacher: the
+    policy's compute is that of a trained one), over the collection and over the whole call (start-up too)."""
+    from hydra import compose, initialize_config_dir
+
+    from corde_rl.builders import Builder
+    from corde_rl.evaluation.seeds import evaluate_policy
+
+    overrides = [f"task={task_name}"] + [f"env.{k}={json.dumps(v).replace(' ', '')}" for k, v in settings.items()]
+    with initialize_config_dir(config_dir=str(CONFIG), version_base="1.3"):
+        cfg = compose(config_name="distill_corde", overrides=overrides)
+    b = Builder(cfg)
+    teacher = b.make_teacher()
+    teacher.set_normalizers(torch.zeros(2, b.task.obs_dim), torch.ones(2, b.task.action_dim) * 0.01)
+    start = time.perf_counter()
+    result = evaluate_policy(teacher.eval(), b.task, n_episodes=n_episodes, seed=0, workers=workers, nfe=nfe,
+                             sampler="ddim")
+    wall = time.perf_counter() - start
+    steps = int(result.lengths.sum())
+    return {"task": task_name, "workers": workers, "n_episodes": n_episodes, "env_steps": steps,
+            "collect_seconds": result.seconds, "wall_seconds": wall, "steps_per_s": steps / result.seconds,
+            "steps_per_s_with_start": steps / wall}
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
-    p.add_argument("what", choices=("train", "resume"))
+    p.add_argument("what", choices=("train", "resume", "eval"))
+    p.add_argument("--task", default="avoiding")
+    p.add_argument("--env", default="{}")
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--episodes", type=int, default=64)
+    p.add_argument("--nfe", type=int, default=1)
     p.add_argument("--kind", choices=("teacher", "corde"), default="teacher")
     p.add_argument("--steps", type=int, default=20)
     p.add_argument("--batch", type=int, default=64)
@@ -114,6 +144,8 @@ def main() -> None:
     seed_everything(0)
     if a.what == "train":
         out = train(a.kind, a.steps, a.batch, a.experts)
+    elif a.what == "eval":
+        out = eval_throughput(a.task, json.loads(a.env), workers=a.workers, n_episodes=a.episodes, nfe=a.nfe)
     else:
         out = resume_cost(a.kind, a.steps, a.batch, a.experts, Path(a.scratch))
     if strategy.is_main:

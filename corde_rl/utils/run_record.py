@@ -47,6 +47,7 @@ def run_record(builder=None, task=None) -> dict:
 def write_json(path: str | Path, data) -> Path:
     """JSON written through a temporary file: a reader never sees half of it."""
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     tmp.write_text(json.dumps(data, indent=2, default=str))
     os.replace(tmp, path)

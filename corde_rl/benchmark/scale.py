@@ -39,8 +39,8 @@ def run_scale(s) -> dict:
             row = probe(["train", "--kind", "corde", "--steps", str(s.memory_steps), "--batch", str(batch),
                          "--experts", str(k)])
             out["memory"].append(row)
-            print(f"memory: K {k}, batch {batch}: peak {row['peak_rss_mb']:.0f} MB "
-                  f"(+{row['peak_rss_mb'] - row['baseline_rss_mb']:.0f} over the built models)")
+            print(f"memory: K {k}, batch {batch}: {row['saved_activations_mb']:.0f} MB saved for backward; peak RSS "
+                  f"{row['peak_rss_mb']:.0f} MB (+{row['peak_rss_mb'] - row['baseline_rss_mb']:.0f} over the built models)")
     with tempfile.TemporaryDirectory() as scratch:
         for kind in s.train_kinds:
             row = probe(["resume", "--kind", kind, "--steps", str(s.resume_steps), "--batch", str(s.train_batch),
@@ -76,10 +76,13 @@ def scale_section(record: dict, command: str) -> str:
     for r in record["eval"]:
         lines.append(f"| {r['task']} | {r['n_episodes']} | {r['workers']} | {r['steps_per_s']:.0f} | "
                      f"{r['steps_per_s_with_start']:.0f} | {r['steps_per_s'] / one[r['task']]:.2f} |")
-    lines += ["", "## Peak memory of distillation (CoRDE, one process)", "",
-              "| K | batch | peak RSS MB | over the built models MB |", "|---|---|---|---|"]
+    lines += ["", "## Memory of distillation (CoRDE, one process)", "",
+              "Saved for backward: the bytes autograd keeps per step (distinct storages, the largest step), exact "
+              "and repeatable. Peak RSS: the process's high-water mark, which also holds freed memory the "
+              "allocator keeps; it moves by hundreds of MB between identical runs.", "",
+              "| K | batch | saved for backward MB | peak RSS MB | RSS over the built models MB |", "|---|---|---|---|---|"]
     for r in record["memory"]:
-        lines.append(f"| {r['experts']} | {r['batch']} | {r['peak_rss_mb']:.0f} | "
+        lines.append(f"| {r['experts']} | {r['batch']} | {r['saved_activations_mb']:.0f} | {r['peak_rss_mb']:.0f} | "
                      f"{r['peak_rss_mb'] - r['baseline_rss_mb']:.0f} |")
     lines += ["", "## Checkpoints and resume", "",
               "| model | ms per step | ms per checkpoint | checkpoint MB | ms to load (resume) | overhead at checkpoint_every=500 |",

@@ -63,6 +63,23 @@ def setup(kind: str, batch: int, experts: int):
     return cfg, policy, buffer, b
 
 
+class SavedActivations:
+    """Bytes autograd saves for backward in a step (distinct storages), the largest over the steps: the
+    activation memory of training, deterministic where the process's peak RSS depends on the allocator."""
+
+    def __init__(self):
+        self.step, self.peak = {}, 0
+
+    def pack(self, tensor):
+        storage = tensor.untyped_storage()
+        self.step[storage.data_ptr()] = storage.nbytes()
+        return tensor
+
+    def __call__(self, *_):  # a training-loop hook: after each step
+        self.peak = max(self.peak, sum(self.step.values()))
+        self.step = {}
+
+
 def train(kind: str, steps: int, batch: int, experts: int, checkpoint=None) -> dict:
     from corde_rl.modules.mapping_step import MappingUpdate
     from corde_rl.objectives.corde import CoRDELoss
@@ -70,19 +87,23 @@ def train(kind: str, steps: int, batch: int, experts: int, checkpoint=None) -> d
 
     cfg, model, buffer, b = setup(kind, batch, experts)
     baseline = peak_rss_mb()
+    saved = SavedActivations()
     start = time.perf_counter()
-    if kind == "teacher":
-        train_diffusion_policy(model, buffer, steps=steps, warmup=2, progress=False, checkpoint=checkpoint,
-                               log_every=10 ** 9)
-    else:
-        d = cfg.distill
-        loss = CoRDELoss(float(d.data_weight), str(d.loss_weighting), model.teacher.schedule, str(d.router_target))
-        train_corde(b.corde_pipeline(model), loss, policy=model, buffer=buffer, steps=steps, progress=False,
-                    hooks=[MappingUpdate(model.prior)], checkpoint=checkpoint, log_every=10 ** 9)
+    with torch.autograd.graph.saved_tensors_hooks(saved.pack, lambda t: t):
+        if kind == "teacher":
+            train_diffusion_policy(model, buffer, steps=steps, warmup=2, progress=False, checkpoint=checkpoint,
+                                   log_every=10 ** 9, hooks=[saved])
+        else:
+            d = cfg.distill
+            loss = CoRDELoss(float(d.data_weight), str(d.loss_weighting), model.teacher.schedule,
+                             str(d.router_target))
+            train_corde(b.corde_pipeline(model), loss, policy=model, buffer=buffer, steps=steps, progress=False,
+                        hooks=[MappingUpdate(model.prior), saved], checkpoint=checkpoint, log_every=10 ** 9)
     seconds = time.perf_counter() - start
     return {"kind": kind, "steps": steps, "batch": batch, "experts": experts, "seconds": seconds,
             "samples_per_s": steps * batch / seconds, "world_size": distributed.current().world_size,
-            "threads": torch.get_num_threads(), "baseline_rss_mb": baseline, "peak_rss_mb": peak_rss_mb()}
+            "threads": torch.get_num_threads(), "baseline_rss_mb": baseline, "peak_rss_mb": peak_rss_mb(),
+            "saved_activations_mb": saved.peak / 2 ** 20}
 
 
 def resume_cost(kind: str, steps: int, batch: int, experts: int, scratch: Path) -> dict:

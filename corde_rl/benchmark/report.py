@@ -131,9 +131,18 @@ def comparisons(grouped: dict) -> list[str]:
         for key, word in (("success_rate", "success"), ("task_entropy", "entropy")):
             delta = mine[key][0] - theirs[key][0]
             parts.append(f"{word} {'+' if delta >= 0 else '−'}{abs(delta):.3f} "
-                         f"({'beats' if delta > 0 else 'loses to' if delta < 0 else 'ties'} it)")
+                         f"({verdict(delta, mine[key][1], theirs[key][1])})")
         lines.append(f"- CoRDE vs {label(m)}: " + ", ".join(parts))
-    return lines + [""]
+    return lines + ["", "(\"beats\" / \"loses to\": the difference exceeds both spreads; \"within the spread\" "
+                    "otherwise. The teacher's spread is over evaluation seeds of one model; a distilled method's "
+                    "over distillation seeds, each with its own evaluation seed.)", ""]
+
+
+def verdict(delta: float, spread_a: float, spread_b: float) -> str:
+    """'beats it' / 'loses to it' only where |delta| exceeds both spreads, else 'within the spread'."""
+    if abs(delta) <= max(spread_a, spread_b):
+        return "within the spread"
+    return "beats it" if delta > 0 else "loses to it"
 
 
 def latency_section(latency: dict | None) -> list[str]:

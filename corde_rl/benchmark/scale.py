@@ -59,6 +59,14 @@ def run_scale(s) -> dict:
     return out
 
 
+def ratio_rows(rows: list[dict], group: str, count: str, value: str, columns: list[str]) -> list[str]:
+    """Table rows of ``columns`` and ``value`` over its value at ``count`` = 1 in the same ``group``."""
+    one = {r[group]: r[value] for r in rows if r[count] == 1}
+    cell = lambda v: f"{v:.0f}" if isinstance(v, float) else str(v)  # noqa: E731
+    return [f"| {' | '.join(cell(r[c]) for c in columns)} | " + ("" if value in columns else f"{r[value]:.0f} | ")
+            + f"{r[value] / one[r[group]]:.2f} |" for r in rows]
+
+
 def scale_section(record: dict, command: str) -> str:
     git = record.get("git") or {}
     head = (f"`{command}` on {record['date']} (commit {str(git.get('commit', '?'))[:10]}"
@@ -66,16 +74,11 @@ def scale_section(record: dict, command: str) -> str:
             "thread; Avoiding's default models on synthetic episodes of its shapes).")
     lines = ["# Scaling", "", head, "", "## Training throughput (same global batch)", "",
              "| model | processes | samples/s | x one process |", "|---|---|---|---|"]
-    base = {r["kind"]: r["samples_per_s"] for r in record["train"] if r["world_size"] == 1}
-    for r in record["train"]:
-        lines.append(f"| {r['kind']} | {r['world_size']} | {r['samples_per_s']:.0f} | "
-                     f"{r['samples_per_s'] / base[r['kind']]:.2f} |")
+    lines += ratio_rows(record["train"], "kind", "world_size", "samples_per_s", ["kind", "world_size"])
     lines += ["", "## Evaluation env-steps/s against worker processes (MultiSyncCollector)", "",
               "| task | episodes | workers | env-steps/s (collection) | with start-up | x one worker |", "|---|---|---|---|---|---|"]
-    one = {r["task"]: r["steps_per_s"] for r in record["eval"] if r["workers"] == 1}
-    for r in record["eval"]:
-        lines.append(f"| {r['task']} | {r['n_episodes']} | {r['workers']} | {r['steps_per_s']:.0f} | "
-                     f"{r['steps_per_s_with_start']:.0f} | {r['steps_per_s'] / one[r['task']]:.2f} |")
+    lines += ratio_rows(record["eval"], "task", "workers", "steps_per_s",
+                        ["task", "n_episodes", "workers", "steps_per_s", "steps_per_s_with_start"])
     lines += ["", "## Memory of distillation (CoRDE, one process)", "",
               "Saved for backward: the bytes autograd keeps per step (distinct storages, the largest step), exact "
               "and repeatable. Peak RSS: the process's high-water mark, which also holds freed memory the "

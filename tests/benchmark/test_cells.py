@@ -78,3 +78,12 @@ def test_the_report_says_which_code_built_its_cells():
     note = " ".join(code_note(mixed))
     assert "Warning: the cells below come from 2 versions" in note and "s2 (commit def, dirty)" in note
     assert "Reused from other code (reuse_stale), not rebuilt: corde/0" in note
+
+
+def test_a_verdict_says_beats_only_beyond_both_spreads():
+    from corde_rl.benchmark.report import verdict
+
+    assert verdict(0.014, 0.006, 0.010) == "beats it"
+    assert verdict(0.014, 0.006, 0.017) == "within the spread"  # inside the wider spread
+    assert verdict(-0.044, 0.017, 0.007) == "loses to it"
+    assert verdict(0.0, 0.0, 0.0) == "within the spread"

@@ -4,16 +4,8 @@ import torch
 
 from corde_rl.envs.transforms import NonFiniteAction
 from corde_rl.evaluation.seeds import evaluate_policy
-from corde_rl.policies import DiffusionPolicy
 from corde_rl.tasks import get_task
-
-
-def small_policy(task):
-    torch.manual_seed(0)
-    p = DiffusionPolicy(obs_dim=task.obs_dim, action_dim=task.action_dim, horizon=8, n_obs_steps=2, n_action_steps=4,
-                        num_diffusion_steps=8, denoiser={"kind": "transformer", "d_model": 16, "n_layers": 1, "n_heads": 2})
-    p.set_normalizers(torch.randn(200, task.obs_dim) * 0.1 + 0.3, torch.randn(200, task.action_dim) * 0.01)
-    return p
+from tests.conftest import tiny_policy
 
 
 def test_a_nan_state_truncates_that_episode_flags_and_counts_it(monkeypatch):
@@ -35,7 +27,7 @@ def test_a_nan_state_truncates_that_episode_flags_and_counts_it(monkeypatch):
         return env
 
     monkeypatch.setattr(task, "make_env", unstable)
-    result = evaluate_policy(small_policy(task), task, n_episodes=4, seed=0, nfe=1, sampler="ddim")
+    result = evaluate_policy(tiny_policy(task), task, n_episodes=4, seed=0, nfe=1, sampler="ddim")
     assert result.failures["sim_unstable"].tolist() == [False, True, False, False]
     assert result.lengths[1] == 5 and not result.success[1]
     assert result.metrics(task.n_modes)["sim_unstable_rate"] == 0.25
@@ -44,7 +36,7 @@ def test_a_nan_state_truncates_that_episode_flags_and_counts_it(monkeypatch):
 
 def test_a_nan_action_stops_naming_the_rows_and_the_step():
     task = get_task("avoiding", max_steps=10)
-    policy = small_policy(task)
+    policy = tiny_policy(task)
     with torch.no_grad():
         policy.action_normalizer.high.fill_(float("nan"))
     with pytest.raises(NonFiniteAction, match=r"NaN/inf in env rows \[0, 1\] at episode steps \[0, 0\]"):

@@ -4,18 +4,13 @@ import pytest
 import torch
 
 from corde_rl.evaluation.seeds import evaluate_over_seeds, evaluate_policy
-from corde_rl.policies import DiffusionPolicy
 from corde_rl.tasks import get_task
+from tests.conftest import tiny_policy
 
 
 @pytest.fixture(scope="module")
 def policy():
-    torch.manual_seed(0)
-    task = get_task("avoiding", max_steps=30)
-    p = DiffusionPolicy(obs_dim=task.obs_dim, action_dim=task.action_dim, horizon=8, n_obs_steps=2, n_action_steps=4,
-                        num_diffusion_steps=8, denoiser={"kind": "transformer", "d_model": 16, "n_layers": 1, "n_heads": 2})
-    p.set_normalizers(torch.randn(200, task.obs_dim) * 0.1 + 0.3, torch.randn(200, task.action_dim) * 0.01)
-    return p
+    return tiny_policy(get_task("avoiding", max_steps=30))
 
 
 def test_two_workers_give_the_episodes_of_two_blocks_run_in_turn(policy):

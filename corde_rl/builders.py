@@ -325,7 +325,7 @@ class Builder:
                                         upstream=self.upstream("demos")))
         self.teacher_path = art.path / "teacher.pt"
         teacher = load_checkpoint(self.teacher_path, map_location=self.device, expect_kind="diffusion_policy",
-                                  expect_task=self.task.name)[0].eval()
+                                  expect_task=self.task.name, expect_config=key)[0].eval()
         return self._made_by(teacher, "teacher", art)
 
     # concept encoder
@@ -372,7 +372,7 @@ class Builder:
 
         art = self._record(self._cached("concepts", config=key, build=build, upstream=self.upstream("demos")))
         encoder = load_checkpoint(art.path / "encoder.pt", map_location=self.device, expect_kind=c.kind,
-                                  expect_task=self.task.name)[0].eval().requires_grad_(False)
+                                  expect_task=self.task.name, expect_config=key)[0].eval().requires_grad_(False)
         return self._made_by(encoder, "concepts", art)
 
     # CoRDE
@@ -429,7 +429,7 @@ class Builder:
         art = self._record(self._cached("corde", config=key, build=build, rebuild=retrain,
                                         upstream=self.upstream("teacher", "concepts")))
         self.corde_path = art.path / "corde.pt"
-        return self._load_corde(self.corde_path, d)
+        return self._load_corde(self.corde_path, d, key)
 
     def _distil_and_save(self, policy, teacher, d, path: Path, *, key: dict, steps: int, task_weights,
                          mapping_warmup: int, resume: Path, frozen_experts: int = 0) -> None:
@@ -451,10 +451,11 @@ class Builder:
         save_checkpoint(path / "corde.pt", policy, kind="corde", config=key, extra={"eval": self.corde_sampling()},
                         task=self.task.name)
 
-    def _load_corde(self, path: Path, d):
+    def _load_corde(self, path: Path, d, key: dict | None = None):
         from corde_rl.policies.corde import CoRDEPolicy
 
-        saved = load_checkpoint(path, map_location=self.device, expect_kind="corde", expect_task=self.task.name)[0]
+        saved = load_checkpoint(path, map_location=self.device, expect_kind="corde", expect_task=self.task.name,
+                                expect_config=key)[0]
         return CoRDEPolicy(teacher=saved.teacher, experts=saved.experts, concept_prior=saved.concept_prior,
                            router=saved.router, beta=float(d.beta), top_k=int(d.top_k),  # this run's, checked
                            merged=int(d.top_k) == 1).eval()
@@ -493,7 +494,7 @@ class Builder:
 
         upstream = self.upstream("teacher", "concepts") | {"base": base_fingerprint}
         art = self._cached("corde", config=key, build=build, rebuild=retrain, upstream=upstream)
-        return art, self._load_corde(art.path / "corde.pt", d)
+        return art, self._load_corde(art.path / "corde.pt", d, key)
 
     def corde_sampling(self) -> dict:
         """CoRDE's own inference settings from ``cfg.distill`` (what a corde.pt carries in ``extra.eval``)."""
@@ -527,7 +528,7 @@ class Builder:
                                         upstream=self.upstream("teacher")))
         self.vdd_path = art.path / "vdd.pt"
         policy = load_checkpoint(self.vdd_path, map_location=self.device, expect_kind="vdd",
-                                 expect_task=self.task.name)[0]
+                                 expect_task=self.task.name, expect_config=key)[0]
         policy.gate = str(v.gate)
         return policy.eval()
 

@@ -341,3 +341,18 @@ def test_retrain_rebuilds_only_the_kinds_it_names(tmp_path):
     run_recipe("distill_corde", *common, "retrain=[corde]", f"hydra.run.dir={tmp_path / 'b'}")
     again = {k: sorted(p.stat().st_mtime_ns for p in finished(tmp_path / "cache" / k)) for k in built}
     assert {k for k in built if built[k] != again[k]} == {"corde"}
+
+
+def test_torchrun_with_two_ranks_runs_the_main_recipe(tmp_path):
+    """The README's data-parallel command: 2 gloo ranks, one metrics.json from rank 0 with world_size 2."""
+    out = tmp_path / "ddp"
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2",
+           str(ROOT / "recipes" / "distill_corde.py"), "budget=smoke", f"cache_dir={tmp_path / 'cache'}",
+           f"hydra.run.dir={out}", "progress=false", "eval.n_episodes=2", "eval_teacher=false"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=600,
+                          env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["world_size"] == 2 and metrics["artefacts"]["corde"]["fingerprint"]
+    manifest = json.loads(next((tmp_path / "cache" / "corde").glob("*/artefact.json")).read_text())
+    assert manifest["world_size"] == 2

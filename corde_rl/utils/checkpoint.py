@@ -51,15 +51,22 @@ def read_payload(path: str | Path, *, what: str = "checkpoint", hint: str = "", 
 
 
 def load_checkpoint(path: str | Path, map_location="cpu", *, expect_kind: str | tuple[str, ...] | None = None,
-                    expect_task: str | None = None):
-    """Returns (module, payload). ``expect_kind`` / ``expect_task``: the role it is loaded for; a checkpoint
-    of another kind or made for another task stops with a message saying which."""
+                    expect_task: str | None = None, expect_config: dict | None = None):
+    """Returns (module, payload). ``expect_kind`` / ``expect_task`` / ``expect_config``: the role it is loaded
+    for; a checkpoint of another kind, task, config or an older format stops with a message saying which."""
     path = Path(path)
     payload = read_payload(path)
     kind = payload.get("kind")
     if kind not in kinds() or "hparams" not in payload or "state_dict" not in payload:
         raise CheckpointError(f"checkpoint {path} has kind '{kind}', expected one of {sorted(kinds())} "
                               "(a corde_rl model checkpoint: teacher.pt, corde.pt, vdd.pt, encoder.pt)")
+    if payload.get("format", 1) != FORMAT:
+        raise CheckpointError(f"checkpoint {path} ('{kind}') is in format {payload.get('format', 1)}, this code reads "
+                              f"format {FORMAT} (which records the task it was trained on): build it again with "
+                              "this code (its recipe, or retrain=[...] where it is cached)")
+    if expect_config is not None and _plain(payload.get("config")) != _plain(expect_config):
+        raise CheckpointError(f"checkpoint {path} ('{kind}') was built with another config than the one it is "
+                              "loaded for (a cache entry overwritten by hand?): rebuild it")
     wanted = (expect_kind,) if isinstance(expect_kind, str) else expect_kind
     if wanted is not None and kind not in wanted:
         raise CheckpointError(f"checkpoint {path} is a '{kind}' checkpoint; this entry point needs "
@@ -75,6 +82,12 @@ def load_checkpoint(path: str | Path, map_location="cpu", *, expect_kind: str | 
         raise CheckpointError(f"checkpoint {path} ('{kind}', format {payload.get('format', 1)}) does not match this "
                               f"code's '{kind}' model: {str(err)[:300]}") from None
     return module.to(map_location), payload
+
+
+def _plain(tree):
+    import json
+
+    return json.loads(json.dumps(tree, sort_keys=True, default=str))
 
 
 def copy_checkpoint(src: str | Path, dst: str | Path, extra: dict) -> None:

@@ -2,7 +2,6 @@ import h5py
 import numpy as np
 import pytest
 import torch
-from tensordict import TensorDict
 
 from corde_rl.data.dataset import demos_to_tensordict
 from corde_rl.data.hdf5 import read_hdf5, write_hdf5
@@ -45,3 +44,27 @@ def test_reads_a_users_file_with_several_obs_keys(tmp_path):
         f.create_group("data")
     with pytest.raises(ValueError, match="no demo_<i> groups"):
         read_hdf5(tmp_path / "empty.hdf5")
+
+
+def test_a_malformed_file_or_demo_is_named(tmp_path):
+    garbage = tmp_path / "garbage.hdf5"
+    garbage.write_bytes(b"not an hdf5 file at all" * 20)
+    with pytest.raises(ValueError, match=r"garbage\.hdf5 is not a readable HDF5 file"):
+        read_hdf5(garbage)
+    path = tmp_path / "uneven.hdf5"
+    with h5py.File(path, "w") as f:
+        ok = f.create_group("data/demo_0")
+        ok.create_dataset("actions", data=np.zeros((4, 2)))
+        ok.create_dataset("obs/state", data=np.zeros((4, 3)))
+        bad = f.create_group("data/demo_1")
+        bad.create_dataset("actions", data=np.zeros((5, 2)))
+        bad.create_dataset("obs/state", data=np.zeros((3, 3)))  # 3 observations for 5 actions
+    with pytest.raises(ValueError, match=r"uneven\.hdf5: data/demo_1 is malformed: obs/state has 3 steps, 'actions' 5"):
+        read_hdf5(path)
+    nan = tmp_path / "nan.hdf5"
+    with h5py.File(nan, "w") as f:
+        g = f.create_group("data/demo_0")
+        g.create_dataset("actions", data=np.full((3, 2), np.nan))
+        g.create_dataset("obs/state", data=np.zeros((3, 3)))
+    with pytest.raises(ValueError, match=r"nan\.hdf5: .*'action'.* NaN/inf"):
+        read_hdf5(nan)

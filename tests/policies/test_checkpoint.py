@@ -61,3 +61,23 @@ def test_bad_settings_and_inputs_fail_clearly():
         DiffusionPolicy(obs_dim=4, action_dim=2, denoiser={"kind": "unet"})
     with pytest.raises(ValueError, match=r"observation has shape \[3, 4\], expected \[B, 2, 4\]"):
         small_policy().sample_chunk(torch.zeros(3, 4))
+
+
+def test_a_checkpoint_of_another_format_kind_task_or_config_says_which(tmp_path):
+    import pytest
+
+    from corde_rl.utils.checkpoint import CheckpointError
+
+    save_checkpoint(tmp_path / "p.pt", small_policy(), kind="diffusion_policy", config={"lr": 1}, task="avoiding")
+    load_checkpoint(tmp_path / "p.pt", expect_kind="diffusion_policy", expect_task="avoiding", expect_config={"lr": 1})
+    with pytest.raises(CheckpointError, match="is a 'diffusion_policy' checkpoint; this entry point needs 'corde'"):
+        load_checkpoint(tmp_path / "p.pt", expect_kind="corde")
+    with pytest.raises(CheckpointError, match="trained on task 'avoiding', not 'reach'"):
+        load_checkpoint(tmp_path / "p.pt", expect_task="reach")
+    with pytest.raises(CheckpointError, match="another config"):
+        load_checkpoint(tmp_path / "p.pt", expect_config={"lr": 2})
+    old = torch.load(tmp_path / "p.pt", weights_only=False)
+    del old["format"], old["task"]  # what the code before format 2 wrote
+    torch.save(old, tmp_path / "old.pt")
+    with pytest.raises(CheckpointError, match="is in format 1, this code reads format 2"):
+        load_checkpoint(tmp_path / "old.pt")

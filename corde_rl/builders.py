@@ -33,7 +33,7 @@ from corde_rl.utils.timing import timed_training
 __all__ = ["Builder", "resolve_device", "make_task", "start_run"]
 
 CONCEPT_KINDS = ("autocgp", "himacon", "oracle", "none")
-CORDE_INFERENCE_KEYS = ("beta", "top_k", "eval", "seed")  # not part of a distilled CoRDE's key
+GROWTH_CONCERNS = ("posterior", "target", "loss", "mapping", "optim")  # DistillConfig concerns incremental growth keeps
 # the modules whose code (and what they import) builds each kind; the builders' own text counts for all
 KIND_SOURCES = {
     "demos": ("corde_rl.data.dataset", "corde_rl.evaluation.demos"),  # + the task's own module
@@ -376,6 +376,13 @@ class Builder:
         return self._made_by(encoder, "concepts", art)
 
     # CoRDE
+    def distill_config(self, distill=None):
+        """``cfg.distill`` (or ``distill``) as the validated ``DistillConfig``: what every CoRDE piece is built from."""
+        from corde_rl.config.schema import DistillConfig
+
+        d = self.cfg.distill if distill is None else distill
+        return d if isinstance(d, DistillConfig) else DistillConfig.from_mapping(container(d), "distill")
+
     def corde_policy(self, teacher, encoder, distill=None):
         """An undistilled CoRDE policy for ``cfg.distill`` (or ``distill``) on ``teacher``'s trunk (seeded by the
         distill seed)."""
@@ -384,47 +391,39 @@ class Builder:
         from corde_rl.nets.router import RouterNet
         from corde_rl.policies.corde import CoRDEPolicy
 
-        d = self.cfg.distill if distill is None else distill
+        d = self.distill_config(distill)
         seed = distill_seed(self.cfg)
         seed_everything(seed)  # LoRA A, the router and the batches: the distillation's own seed
-        prior = ConceptPriorNet(encoder, n_concepts=int(self.cfg.concepts.n_concepts), n_experts=int(d.n_experts),
-                                mapping_init=str(d.mapping_init), init_noise=float(d.mapping_init_noise),
-                                generator=torch.Generator().manual_seed(seed), init_peak=float(d.mapping_init_peak))
-        experts = LoRAExperts(teacher.denoiser, n_experts=int(d.n_experts), rank=int(d.rank), alpha=float(d.alpha),
-                              lora_mlp=bool(d.lora_mlp), init_b_std=float(d.init_b_std))
-        router = RouterNet(obs_dim=teacher.obs_dim, n_obs_steps=teacher.n_obs_steps, n_experts=int(d.n_experts),
-                           hidden=int(d.router_hidden))
-        return CoRDEPolicy(teacher=teacher, experts=experts, concept_prior=prior, router=router, beta=float(d.beta),
-                           top_k=int(d.top_k), merged=int(d.top_k) == 1).to(self.device)
+        init = d.part("mapping_init")
+        prior = ConceptPriorNet(encoder, n_concepts=int(self.cfg.concepts.n_concepts), n_experts=d.n_experts,
+                                mapping_init=init["mapping_init"], init_noise=init["mapping_init_noise"],
+                                generator=torch.Generator().manual_seed(seed), init_peak=init["mapping_init_peak"])
+        experts = LoRAExperts(teacher.denoiser, **d.part("lora"))
+        router = RouterNet(obs_dim=teacher.obs_dim, n_obs_steps=teacher.n_obs_steps, n_experts=d.n_experts,
+                           hidden=d.router_hidden)
+        return CoRDEPolicy(teacher=teacher, experts=experts, concept_prior=prior, router=router, beta=d.beta,
+                           top_k=d.top_k, merged=d.top_k == 1).to(self.device)
 
     def corde_pipeline(self, policy, distill=None):
         from corde_rl.modules.pipeline import make_corde_pipeline
 
-        d = self.cfg.distill if distill is None else distill
-        return make_corde_pipeline(policy, lambda_max=float(d.lambda_max), lambda_mode=str(d.lambda_mode),
-                                   evidence_temperature=float(d.evidence_temperature),
-                                   relative_evidence=bool(d.relative_evidence),
-                                   score_evidence=bool(d.score_evidence), target_steps=int(d.target_steps),
-                                   fresh_start=float(d.fresh_start), fresh_fraction=float(d.fresh_fraction),
-                                   fresh_target=str(d.fresh_target))
+        d = self.distill_config(distill)
+        return make_corde_pipeline(policy, **d.part("posterior"), **d.part("target"))
 
     def corde(self, teacher=None, encoder=None, retrain: bool = False, distill=None):
-        """CoRDE distilled with ``cfg.distill`` (or ``distill``; inference-only settings excluded from its key,
-        ``tasks`` when null)."""
+        """CoRDE distilled with ``cfg.distill`` (or ``distill``), keyed by the fields the schema marks as shaping
+        it (``DistillConfig.cache_key``: not the inference-only ones)."""
 
         teacher = self.teacher() if teacher is None else self._own(teacher, "teacher")
         encoder = self.concept_encoder() if encoder is None else self._own(encoder, "concepts")
-        d = self.cfg.distill if distill is None else distill
-        key = {k: v for k, v in container(d).items() if k not in CORDE_INFERENCE_KEYS
-               and not (k == "tasks" and v is None)} | {"seed": distill_seed(self.cfg),
-                                                        "n_concepts": int(self.cfg.concepts.n_concepts)}
-        tasks = d.get("tasks")
-        weights = None if tasks is None else {str(name): 1.0 for name in tasks}
+        d = self.distill_config(distill)
+        key = d.cache_key() | {"seed": distill_seed(self.cfg), "n_concepts": int(self.cfg.concepts.n_concepts)}
+        weights = None if d.tasks is None else {name: 1.0 for name in d.tasks}
 
         def build(path: Path, resume: Path) -> None:
             policy = self.corde_policy(teacher, encoder, d)
-            self._distil_and_save(policy, teacher, d, path, key=key, steps=int(d.steps), task_weights=weights,
-                                  mapping_warmup=int(d.mapping_warmup), resume=resume)
+            self._distil_and_save(policy, teacher, d, path, key=key, steps=d.steps, task_weights=weights,
+                                  mapping_warmup=d.mapping_warmup, resume=resume)
 
         art = self._record(self._cached("corde", config=key, build=build, rebuild=retrain,
                                         upstream=self.upstream("teacher", "concepts")))
@@ -439,13 +438,12 @@ class Builder:
         from corde_rl.objectives.corde import CoRDELoss
         from corde_rl.training.corde import train_corde
 
-        loss = CoRDELoss(float(d.data_weight), str(d.loss_weighting), teacher.schedule, str(d.router_target))
-        hook = MappingUpdate(policy.prior, alpha=float(d.mapping_alpha), eta=float(d.mapping_eta),
-                             warmup=mapping_warmup)
+        loss = CoRDELoss(d.data_weight, d.loss_weighting, teacher.schedule, d.router_target)
+        hook = MappingUpdate(policy.prior, alpha=d.mapping_alpha, eta=d.mapping_eta, warmup=mapping_warmup)
         with timed_training(path, steps=steps):
             train_corde(self.corde_pipeline(policy, d), loss, policy=policy,
-                        buffer=self.replay_buffer(int(d.batch_size), task_weights), steps=steps,
-                        lr_experts=float(d.lr_experts), lr_router=float(d.lr_router), cosine_lr=bool(d.cosine_lr),
+                        buffer=self.replay_buffer(d.batch_size, task_weights), steps=steps,
+                        lr_experts=d.lr_experts, lr_router=d.lr_router, cosine_lr=d.cosine_lr,
                         hooks=[hook], logger=self.logger, device=self.device, progress=self.progress,
                         frozen_experts=frozen_experts, checkpoint=self.checkpoint_spec(resume, "corde", key))
         save_checkpoint(path / "corde.pt", policy, kind="corde", config=key, extra={"eval": self.corde_sampling()},
@@ -457,8 +455,8 @@ class Builder:
         saved = load_checkpoint(path, map_location=self.device, expect_kind="corde", expect_task=self.task.name,
                                 expect_config=key)[0]
         return CoRDEPolicy(teacher=saved.teacher, experts=saved.experts, concept_prior=saved.concept_prior,
-                           router=saved.router, beta=float(d.beta), top_k=int(d.top_k),  # this run's, checked
-                           merged=int(d.top_k) == 1).eval()
+                           router=saved.router, beta=d.beta, top_k=d.top_k,  # this run's, checked
+                           merged=d.top_k == 1).eval()
 
     def grown_corde(self, base, *, base_fingerprint: str, teacher, encoder, old_tasks, retrain: bool = False):
         """``cfg.incremental.new_experts`` experts grown on ``base`` (a CoRDE distilled on ``old_tasks``) for
@@ -467,22 +465,17 @@ class Builder:
         over all experts. Returns (artefact, policy)."""
         from corde_rl.policies.expansion import add_experts
 
-        d, inc = self.cfg.distill, self.cfg.incremental
+        d, inc = self.distill_config(), self.cfg.incremental
         new_tasks = [str(t) for t in inc.new_tasks]
         share = float(inc.new_share)
         weights = {t: share / len(new_tasks) for t in new_tasks} | (
             {t: (1.0 - share) / len(old_tasks) for t in old_tasks} if share < 1.0 else {})
         seed = distill_seed(self.cfg)
         steps = growth_steps(self.cfg)
+        # the growth keeps the base's E-step, targets, loss, P_CE update and optimiser, with its own budget
+        shared = {k: v for concern in GROWTH_CONCERNS for k, v in d.part(concern).items() if k != "steps"}
         key = {"incremental": {k: v for k, v in container(inc).items() if k != "retrain_all" and v is not None},
-               "steps": steps,
-               "old_tasks": list(old_tasks), "seed": seed} | {
-            k: v for k, v in container(d).items() if k in ("lambda_max", "lambda_mode", "evidence_temperature",
-                                                           "relative_evidence", "score_evidence", "target_steps",
-                                                           "fresh_start", "fresh_fraction", "fresh_target",
-                                                           "batch_size", "lr_experts", "lr_router", "cosine_lr",
-                                                           "data_weight", "loss_weighting", "router_target",
-                                                           "mapping_alpha", "mapping_eta")}
+               "steps": steps, "old_tasks": list(old_tasks), "seed": seed} | shared
 
         def build(path: Path, resume: Path) -> None:
             seed_everything(seed)

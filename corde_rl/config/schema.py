@@ -2,13 +2,14 @@
 defaults (the groups' default choices; distill: corde.yaml) and the values each one allows."""
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
 
 import torch
 
-from corde_rl.config.base import Config, ConfigError, at_least, fraction, join, need, one_of, unit_interval
+from corde_rl.config.base import Config, ConfigError, at_least, fraction, join, need, one_of, to_plain, unit_interval
 from corde_rl.diffusion.samplers import SAMPLERS
 from corde_rl.diffusion.schedule import PREDICTION_TYPES
 
@@ -33,6 +34,13 @@ MODEL_KINDS = {  # denoiser kind -> its settings and their defaults (DiffusionTr
     "mlp": {"hidden": 256, "n_layers": 4},
 }
 ENCODER_HEADS = 4  # the learnt concept encoders' attention heads (HistoryTransformer's default)
+
+
+def of(concern: str, default, *, key: bool = True, factory=None):
+    """A field of ``concern`` (the module it configures); ``key=False``: it does not shape what is trained
+    (inference-only settings), so it stays out of the artefact's cache key."""
+    meta = {"concern": concern, "key": key}
+    return field(default_factory=factory, metadata=meta) if factory else field(default=default, metadata=meta)
 
 
 def positive(cfg: Config, *names: str) -> None:
@@ -278,40 +286,51 @@ class DistillEvalConfig(Config):
 class DistillConfig(Config):
     GROUP: ClassVar[str] = "distill"
 
-    seed: int | None = None
-    n_experts: int = 8
-    rank: int = 3
-    alpha: float = 8.0
-    lora_mlp: bool = False
-    init_b_std: float = 0.0
-    router_hidden: int = 128
-    lambda_max: float = 4.0
-    lambda_mode: str = "confidence"
-    evidence_temperature: float = 0.1
-    relative_evidence: bool = True
-    score_evidence: bool = False
-    steps: int = 2000
-    batch_size: int = 64
-    lr_experts: float = 3.0e-3
-    lr_router: float = 1.0e-3
-    cosine_lr: bool = True
-    data_weight: float = 0.0
-    router_target: str = "responsibility"
-    loss_weighting: str = "truncated_snr"
-    target_steps: int = 16
-    fresh_start: float = 0.8
-    fresh_fraction: float = 0.5
-    fresh_target: str = "pure_noise"
-    mapping_init: str = "assignment"
-    mapping_init_peak: float = 0.5
-    mapping_init_noise: float = 0.0
-    mapping_warmup: int = 500
-    mapping_alpha: float = 0.1
-    mapping_eta: float = 0.05
-    beta: float = 1.0
-    top_k: int = 1
-    tasks: tuple[str, ...] | None = None  # multi-task: distil on these tasks' demos only (null: all)
-    eval: DistillEvalConfig = field(default_factory=DistillEvalConfig)
+    seed: int | None = of("seed", None, key=False)  # the run's seed when null; keyed as the resolved seed
+    n_experts: int = of("lora", 8)
+    rank: int = of("lora", 3)
+    alpha: float = of("lora", 8.0)
+    lora_mlp: bool = of("lora", False)
+    init_b_std: float = of("lora", 0.0)
+    router_hidden: int = of("router", 128)
+    lambda_max: float = of("posterior", 4.0)
+    lambda_mode: str = of("posterior", "confidence")
+    evidence_temperature: float = of("posterior", 0.1)
+    relative_evidence: bool = of("posterior", True)
+    score_evidence: bool = of("posterior", False)
+    steps: int = of("optim", 2000)
+    batch_size: int = of("optim", 64)
+    lr_experts: float = of("optim", 3.0e-3)
+    lr_router: float = of("optim", 1.0e-3)
+    cosine_lr: bool = of("optim", True)
+    data_weight: float = of("loss", 0.0)
+    router_target: str = of("loss", "responsibility")
+    loss_weighting: str = of("loss", "truncated_snr")
+    target_steps: int = of("target", 16)
+    fresh_start: float = of("target", 0.8)
+    fresh_fraction: float = of("target", 0.5)
+    fresh_target: str = of("target", "pure_noise")
+    mapping_init: str = of("mapping_init", "assignment")
+    mapping_init_peak: float = of("mapping_init", 0.5)
+    mapping_init_noise: float = of("mapping_init", 0.0)
+    mapping_warmup: int = of("mapping_init", 500)
+    mapping_alpha: float = of("mapping", 0.1)
+    mapping_eta: float = of("mapping", 0.05)
+    beta: float = of("inference", 1.0, key=False)
+    top_k: int = of("inference", 1, key=False)
+    tasks: tuple[str, ...] | None = of("data", None)  # multi-task: distil on these tasks' demos only (null: all)
+    eval: DistillEvalConfig = of("inference", None, key=False, factory=DistillEvalConfig)
+
+    def part(self, concern: str) -> dict:
+        """The settings of one concern (lora, router, posterior, optim, loss, target, mapping_init, mapping,
+        inference, data) as plain values: what the module of that concern is built from."""
+        return {f.name: to_plain(getattr(self, f.name)) for f in dataclasses.fields(self)
+                if f.metadata.get("concern") == concern}
+
+    def cache_key(self) -> dict:
+        """What shapes a distilled CoRDE (every field the schema marks as keyed; ``tasks`` only when set)."""
+        return {f.name: to_plain(getattr(self, f.name)) for f in dataclasses.fields(self)
+                if f.metadata.get("key", True) and not (f.name == "tasks" and self.tasks is None)}
 
     def check(self) -> None:
         at_least(self, "seed", low=0, null="the run's seed")

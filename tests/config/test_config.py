@@ -258,3 +258,22 @@ def test_evidence_only_differs_from_corde_in_lambda_alone(make):
 def test_the_paper_preset_validates(make):
     built = validate_config(make("distill_corde", "distill=paper"))
     assert built["distill"].score_evidence and built["distill"].eval.nfe == 64
+
+
+def test_a_corde_cache_key_is_derived_from_the_schema():
+    """Every DistillConfig field is keyed unless the schema marks it inference-only, and every field belongs
+    to one concern (the module it configures)."""
+    import dataclasses as dc
+
+    from corde_rl.config.schema import DistillConfig
+
+    base = DistillConfig()
+    concerns = {f.metadata.get("concern") for f in dc.fields(DistillConfig)}
+    assert None not in concerns and {"lora", "posterior", "optim", "mapping", "inference"} <= concerns
+    unkeyed = {f.name for f in dc.fields(DistillConfig) if not f.metadata["key"]}
+    assert unkeyed == {"seed", "beta", "top_k", "eval"}
+    assert set(base.cache_key()) == {f.name for f in dc.fields(DistillConfig)} - unkeyed - {"tasks"}
+    assert base.cache_key() != dc.replace(base, rank=2).cache_key()
+    assert base.cache_key() == dc.replace(base, beta=0.0, top_k=2).cache_key()
+    assert dc.replace(base, tasks=("reach-v3",)).cache_key()["tasks"] == ["reach-v3"]
+    assert base.part("lora") == {"n_experts": 8, "rank": 3, "alpha": 8.0, "lora_mlp": False, "init_b_std": 0.0}

@@ -27,7 +27,7 @@ from corde_rl.nets.lora_experts import LoRAExperts
 from corde_rl.utils.cache import config_hash
 from corde_rl.utils.checkpoint import load_checkpoint
 from corde_rl.utils.timing import median_ms
-from corde_rl.utils.run_record import write_metrics
+from corde_rl.utils.run_record import git_commit, write_json, write_metrics
 
 PARTS = ("table", "latency", "experts", "scale")
 ROOT = Path(__file__).resolve().parents[1]
@@ -202,9 +202,7 @@ def latency_part(cfg: DictConfig, device) -> dict:
         if cfg.latency.rollouts:
             metrics |= step_costs("vdd", vdd.eval(), teacher_scheme | {"nfe": 1, "warm_start": None}, cfg, device)
     metrics["tables"] = tables
-    record = Path(cfg.cache_dir) / LATENCY_RECORD
-    record.parent.mkdir(parents=True, exist_ok=True)
-    record.write_text(json.dumps(metrics, indent=2))
+    write_json(Path(cfg.cache_dir) / LATENCY_RECORD, metrics | {"git": git_commit()})  # atomic
     for name, table in tables.items():
         print(f"{name} latency per action chunk (ms, median of {cfg.latency.repeats}; {device}, "
               f"{metrics['threads']} threads):")
@@ -264,7 +262,6 @@ def scale_part(cfg: DictConfig, device) -> dict:
     """Training throughput (1 and 2 processes), evaluation env-steps/s against workers, memory against K and
     batch, checkpoint cost: cache/benchmark/scale.json and the "Scaling" section of the report."""
     from corde_rl.benchmark.scale import run_scale, scale_section
-    from corde_rl.utils.run_record import write_json
 
     record = run_scale(cfg.scale)
     write_json(Path(cfg.cache_dir) / "benchmark" / "scale.json", record)

@@ -150,7 +150,9 @@ def latency_section(latency: dict | None) -> list[str]:
         return ["No latency run recorded yet: `python recipes/benchmark.py part=latency` (it takes the seed-0 "
                 "checkpoints of the cells) writes it.", ""]
     batches = latency.get("batch_sizes", [1, 64])
-    lines = [f"`python recipes/benchmark.py part=latency` ({latency.get('date', '?')}; {latency['device']}, "
+    git = latency.get("git") or {}
+    commit = f"commit {str(git['commit'])[:10]}{', dirty' if git.get('dirty') else ''}; " if git.get("commit") else ""
+    lines = [f"`python recipes/benchmark.py part=latency` ({latency.get('date', '?')}; {commit}{latency['device']}, "
              f"{latency['threads']} threads; one chunk from noise, median of {latency.get('repeats', '?')} calls; "
              f"success / entropy over {latency.get('quality_episodes', '?')} rollouts at that NFE):", "",
              "| policy | NFE | " + " | ".join(f"ms, batch {b}" for b in batches) + " | success | task entropy |",

@@ -33,7 +33,9 @@ def timed_training(directory, **facts):
     start = time.perf_counter()
     yield
     record = {"seconds": time.perf_counter() - start, "threads": torch.get_num_threads()} | facts
-    (Path(directory) / TRAINING_RECORD).write_text(json.dumps(record, indent=2))
+    from corde_rl.utils.run_record import write_json
+
+    write_json(Path(directory) / TRAINING_RECORD, record)
 
 
 def training_record(directory) -> dict | None:

@@ -47,7 +47,7 @@ def composed_config_key(recipe: str, overrides: list[str]) -> str:
 def table_cells(cfg: DictConfig) -> list:
     t = cfg.table
     methods = OmegaConf.to_container(t.methods, resolve=True)
-    return make_cells(methods, list(t.seeds), list(t.common), composed_config_key,
+    return make_cells(methods, list(t.seeds), common=list(t.common), fingerprint=composed_config_key,
                       code=lambda recipe: recipe_code_key(recipe, ROOT))
 
 

@@ -49,9 +49,9 @@ def smoke(tmp_path_factory):
     (["env.max_steps=0"], ["env.max_steps=0", "integer >= 1"]),
     (["env.max_steps=abc"], ["env.max_steps='abc'", "integer >= 1"]),
     (["+retrian=true"], ["retrian", "did you mean retrain"]),
-    (["retrain=[techer]"], ["retrain=['techer']", "must list artefact kinds"]),
+    (["retrain=[techer]"], ["retrain=[techer]", "must list artefact kinds"]),
     (["task=mt1", "env.env_names=push-v3"], ["env.env_names='push-v3'", "env.env_names=[push-v3]"]),
-    (["task=mt1", "env.env_names=[psh-v3]"], ["'psh-v3' (did you mean push-v3?)"]),
+    (["task=mt1", "env.env_names=[psh-v3]"], ["'psh-v3' is not a Meta-World v3 env (did you mean push-v3?)"]),
     (["task=mt10", "distill.tasks=[psh-v3]"], ["distill.tasks", "psh-v3"]),
     (["checkpoint_every=-1"], ["checkpoint_every"]),
 ])

@@ -62,7 +62,7 @@ def recipe_code_key(recipe: str, root: Path) -> str:
     return script_identity(Path(root) / "recipes" / f"{recipe}.py")["source"]
 
 
-def make_cells(methods: dict, seeds, common: list[str], fingerprint=None, code=None) -> list[Cell]:
+def make_cells(methods: dict, seeds, *, common: list[str] = (), fingerprint=None, code=None) -> list[Cell]:
     """Every method (name -> {recipe, overrides}) at every seed, seeds outermost (a partial run
     then covers every method at the first seeds). ``fingerprint(recipe, overrides)`` -> str, if
     given, keys each cell by its full config as well; ``code(recipe)`` -> str, by its code identity."""

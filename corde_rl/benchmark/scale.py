@@ -59,7 +59,7 @@ def run_scale(s) -> dict:
     return out
 
 
-def ratio_rows(rows: list[dict], group: str, count: str, value: str, columns: list[str]) -> list[str]:
+def ratio_rows(rows: list[dict], group: str, *, count: str, value: str, columns: list[str]) -> list[str]:
     """Table rows of ``columns`` and ``value`` over its value at ``count`` = 1 in the same ``group``."""
     one = {r[group]: r[value] for r in rows if r[count] == 1}
     cell = lambda v: f"{v:.0f}" if isinstance(v, float) else str(v)  # noqa: E731
@@ -71,14 +71,14 @@ def scale_section(record: dict, command: str) -> str:
     git = record.get("git") or {}
     head = (f"`{command}` on {record['date']} (commit {str(git.get('commit', '?'))[:10]}"
             f"{', uncommitted changes' if git.get('dirty') else ''}; {record['cpus']} CPU cores, each process one "
-            "thread; Avoiding's default models on synthetic episodes of its shapes).")
+            "thread; the default task's models, as the recipe composes them, on synthetic episodes of its shapes).")
     lines = ["# Scaling", "", head, "", "## Training throughput (same global batch)", "",
              "| model | processes | samples/s | x one process |", "|---|---|---|---|"]
-    lines += ratio_rows(record["train"], "kind", "world_size", "samples_per_s", ["kind", "world_size"])
+    lines += ratio_rows(record["train"], "kind", count="world_size", value="samples_per_s", columns=["kind", "world_size"])
     lines += ["", "## Evaluation env-steps/s against worker processes (MultiSyncCollector)", "",
               "| task | episodes | workers | env-steps/s (collection) | with start-up | x one worker |", "|---|---|---|---|---|---|"]
-    lines += ratio_rows(record["eval"], "task", "workers", "steps_per_s",
-                        ["task", "n_episodes", "workers", "steps_per_s", "steps_per_s_with_start"])
+    lines += ratio_rows(record["eval"], "task", count="workers", value="steps_per_s",
+                        columns=["task", "n_episodes", "workers", "steps_per_s", "steps_per_s_with_start"])
     lines += ["", "## Memory of distillation (CoRDE, one process)", "",
               "Saved for backward: the bytes autograd keeps per step (distinct storages, the largest step), exact "
               "and repeatable. Peak RSS: the process's high-water mark, which also holds freed memory the "

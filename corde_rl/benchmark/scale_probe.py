@@ -4,8 +4,9 @@
     python -m corde_rl.benchmark.scale_probe resume --kind teacher
     python -m corde_rl.benchmark.scale_probe eval --task mt10 --env '{"max_steps": 150}' --workers 2 --episodes 40
 
-Models are the Avoiding defaults (the recipe's composed config: teacher d 64 / 2 layers, CoRDE's distill
-settings) on synthetic episodes of Avoiding's shapes; throughput and memory do not depend on the data.
+Models are the recipe's defaults (distill_corde's composed config and its default task: the teacher's trunk,
+CoRDE's distill settings) on synthetic episodes of the task's shapes; throughput and memory do not depend on
+the data.
 Rank 0 prints one JSON line.
 """
 from __future__ import annotations
@@ -80,7 +81,7 @@ class SavedActivations:
         self.step = {}
 
 
-def train(kind: str, steps: int, batch: int, experts: int, checkpoint=None) -> dict:
+def train(kind: str, steps: int, *, batch: int, experts: int, checkpoint=None) -> dict:
     from corde_rl.modules.mapping_step import MappingUpdate
     from corde_rl.objectives.corde import CoRDELoss
     from corde_rl.training import train_corde, train_diffusion_policy
@@ -106,14 +107,14 @@ def train(kind: str, steps: int, batch: int, experts: int, checkpoint=None) -> d
             "saved_activations_mb": saved.peak / 2 ** 20}
 
 
-def resume_cost(kind: str, steps: int, batch: int, experts: int, scratch: Path) -> dict:
+def resume_cost(kind: str, steps: int, *, batch: int, experts: int, scratch: Path) -> dict:
     """Training time per step without checkpoints, and with a checkpoint at every step (save cost), the
     checkpoint's size and the time to load it back (one resume)."""
     from corde_rl.training.loop import CheckpointSpec
 
-    plain = train(kind, steps, batch, experts)
+    plain = train(kind, steps, batch=batch, experts=experts)
     path = scratch / f"{kind}_state.pt"
-    saving = train(kind, steps, batch, experts, CheckpointSpec(path, every=1))
+    saving = train(kind, steps, batch=batch, experts=experts, checkpoint=CheckpointSpec(path, every=1))
     start = time.perf_counter()
     torch.load(path, weights_only=False)
     load_s = time.perf_counter() - start
@@ -131,7 +132,8 @@ def eval_throughput(task_name: str, settings: dict, *, workers: int, n_episodes:
     from corde_rl.builders import Builder
     from corde_rl.evaluation.seeds import evaluate_policy
 
-    overrides = [f"task={task_name}"] + [f"env.{k}={json.dumps(v).replace(' ', '')}" for k, v in settings.items()]
+    overrides = ([f"task={task_name}"] if task_name else []) + [f"env.{k}={json.dumps(v).replace(' ', '')}"
+                                                               for k, v in settings.items()]
     with initialize_config_dir(config_dir=str(CONFIG), version_base="1.3"):
         cfg = compose(config_name="distill_corde", overrides=overrides)
     b = Builder(cfg)
@@ -142,7 +144,7 @@ def eval_throughput(task_name: str, settings: dict, *, workers: int, n_episodes:
                              sampler="ddim")
     wall = time.perf_counter() - start
     steps = int(result.lengths.sum())
-    return {"task": task_name, "workers": workers, "n_episodes": n_episodes, "env_steps": steps,
+    return {"task": b.task.name, "workers": workers, "n_episodes": n_episodes, "env_steps": steps,
             "collect_seconds": result.seconds, "wall_seconds": wall, "steps_per_s": steps / result.seconds,
             "steps_per_s_with_start": steps / wall}
 
@@ -150,7 +152,7 @@ def eval_throughput(task_name: str, settings: dict, *, workers: int, n_episodes:
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("what", choices=("train", "resume", "eval"))
-    p.add_argument("--task", default="avoiding")
+    p.add_argument("--task", default=None, help="a registered task (default: the recipe's)")
     p.add_argument("--env", default="{}")
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--episodes", type=int, default=64)
@@ -164,11 +166,11 @@ def main() -> None:
     strategy = distributed.init_distributed("cpu")
     seed_everything(0)
     if a.what == "train":
-        out = train(a.kind, a.steps, a.batch, a.experts)
+        out = train(a.kind, a.steps, batch=a.batch, experts=a.experts)
     elif a.what == "eval":
         out = eval_throughput(a.task, json.loads(a.env), workers=a.workers, n_episodes=a.episodes, nfe=a.nfe)
     else:
-        out = resume_cost(a.kind, a.steps, a.batch, a.experts, Path(a.scratch))
+        out = resume_cost(a.kind, a.steps, batch=a.batch, experts=a.experts, scratch=Path(a.scratch))
     if strategy.is_main:
         print(json.dumps(out))
 

@@ -15,6 +15,7 @@ from torchrl.collectors import MultiSyncCollector
 from torchrl.envs import TransformedEnv
 
 from corde_rl.envs.transforms import FirstEpisodeDone, policy_env
+from corde_rl.evaluation.actors import make_eval_actor
 from corde_rl.evaluation.rollouts import RolloutResult, collect_first_episodes, collector_steps, with_primer
 
 
@@ -29,8 +30,6 @@ def split(n_episodes: int, workers: int) -> list[int]:
 
 def block_actor(policy, sampling: dict, seed: int):
     """A worker's actor (built in the worker process), seeded like its block."""
-    from corde_rl.evaluation.seeds import make_eval_actor
-
     return make_eval_actor(policy, seed=seed, **sampling)
 
 

@@ -5,36 +5,8 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from corde_rl.envs.transforms import policy_env
+from corde_rl.evaluation.actors import SAMPLING_KEYS, fresh_plan_nfe, make_eval_actor  # noqa: F401 (re-exported)
 from corde_rl.evaluation.rollouts import RolloutResult, evaluate
-from corde_rl.policies.actor import make_actor
-
-SAMPLING_KEYS = ("nfe", "sampler", "fresh_start", "warm_start", "refine_start", "n_action_steps", "noise_persistence")
-
-
-def fresh_plan_nfe(policy, nfe: int | None, fresh_start: float | None, refine_start: float | None = None) -> int:
-    """The network calls a fresh plan really takes (the chain below its start, + 1 to refine), 1 for VDD."""
-    schedule = getattr(getattr(policy, "teacher", policy), "schedule", None)
-    if schedule is None:
-        return 1
-    steps = schedule.num_steps
-    if fresh_start is not None:
-        steps = getattr(policy, "teacher", policy).start_step(fresh_start, "fresh_start") + 1
-    return (steps if nfe is None else min(int(nfe), steps)) + (refine_start is not None)
-
-
-def make_eval_actor(policy, *, seed: int | None = None, **sampling):
-    """``make_actor(policy, ...)`` at ``sampling`` (``SAMPLING_KEYS``, checked), seeded ``seed``."""
-    unknown = sorted(set(sampling) - set(SAMPLING_KEYS))
-    if unknown:
-        raise TypeError(f"unknown sampling settings {unknown}; known: {list(SAMPLING_KEYS)}")
-    nfe, fresh = sampling.get("nfe"), sampling.get("fresh_start")
-    if nfe is not None and fresh is not None and fresh_plan_nfe(policy, nfe, fresh) < int(nfe):
-        available = fresh_plan_nfe(policy, None, fresh)
-        raise ValueError(f"eval.nfe={nfe}: a fresh plan from fresh_start={fresh} has only {available} steps below "
-                         f"it; ask for at most {available} (or a later fresh_start)")
-    rest = {k: v for k, v in sampling.items() if k != "n_action_steps" and v is not None}
-    return make_actor(policy, sampling.get("n_action_steps"), seed=seed, **rest)
-
 
 def actor_and_env(policy, task, *, n_episodes: int, seed: int, device="cpu", **sampling):
     """``make_eval_actor(policy, ...)`` at ``sampling`` (``SAMPLING_KEYS``) and ``task``'s env with ``n_episodes``

@@ -9,7 +9,7 @@ METHODS = {"dp": {"recipe": "train_teacher"}, "corde": {"recipe": "distill_corde
 
 
 def test_cells_run_seed_by_seed_and_carry_their_seed_overrides(tmp_path):
-    cells = make_cells(METHODS, [0, 1], ["budget=smoke"])
+    cells = make_cells(METHODS, [0, 1], common=["budget=smoke"])
     assert [(c.method, c.seed) for c in cells] == [("dp", 0), ("corde", 0), ("dp", 1), ("corde", 1)]
     command = cells[3].command(tmp_path, tmp_path / "run", tmp_path / "cache")
     assert "distill.seed=1" in command and "eval.seeds=[1]" in command and "budget=smoke" in command
@@ -17,8 +17,8 @@ def test_cells_run_seed_by_seed_and_carry_their_seed_overrides(tmp_path):
 
 
 def test_a_changed_config_is_a_new_cell_and_a_cell_is_done_only_with_its_metrics(tmp_path):
-    plain = make_cells(METHODS, [0], [], fingerprint=lambda recipe, overrides: "v1")
-    changed = make_cells(METHODS, [0], [], fingerprint=lambda recipe, overrides: "v2")
+    plain = make_cells(METHODS, [0], fingerprint=lambda recipe, overrides: "v1")
+    changed = make_cells(METHODS, [0], fingerprint=lambda recipe, overrides: "v2")
     assert plain[1].directory(tmp_path) != changed[1].directory(tmp_path)
     run_dir = plain[1].directory(tmp_path)
     run_dir.mkdir(parents=True)
@@ -30,7 +30,7 @@ def test_a_changed_config_is_a_new_cell_and_a_cell_is_done_only_with_its_metrics
 
 def test_an_unknown_recipe_is_refused():
     with pytest.raises(ValueError, match="recipe must be one of"):
-        make_cells({"x": {"recipe": "train_everything"}}, [0], [])
+        make_cells({"x": {"recipe": "train_everything"}}, [0])
 
 
 def test_null_settings_do_not_change_a_config_key():
@@ -50,8 +50,8 @@ def finish(cell, cells_dir, metrics):
 
 
 def test_a_cell_of_other_code_is_rerun_or_reused_flagged_with_reuse_stale(tmp_path):
-    old = make_cells(METHODS, [0], [], code=lambda recipe: "code-a")[1]
-    new = make_cells(METHODS, [0], [], code=lambda recipe: "code-b")[1]
+    old = make_cells(METHODS, [0], code=lambda recipe: "code-a")[1]
+    new = make_cells(METHODS, [0], code=lambda recipe: "code-b")[1]
     assert old.directory(tmp_path) != new.directory(tmp_path)
     finish(old, tmp_path, {"success_rate": 0.5})
     assert read_cell(new, tmp_path) is None  # other code: the cell runs again
@@ -60,7 +60,7 @@ def test_a_cell_of_other_code_is_rerun_or_reused_flagged_with_reuse_stale(tmp_pa
 
 
 def test_a_damaged_cell_is_named_set_aside_and_run_again(tmp_path, capsys):
-    cell = make_cells(METHODS, [0], [])[0]
+    cell = make_cells(METHODS, [0])[0]
     finish(cell, tmp_path, {})
     (cell.directory(tmp_path) / "metrics.json").write_text('{"success_rate": 0.')  # truncated
     assert read_cell(cell, tmp_path) is None
@@ -71,7 +71,7 @@ def test_a_damaged_cell_is_named_set_aside_and_run_again(tmp_path, capsys):
 def test_the_report_says_which_code_built_its_cells():
     from corde_rl.benchmark.report import code_note
 
-    a, b = make_cells(METHODS, [0, 1], [])[:2]
+    a, b = make_cells(METHODS, [0, 1])[:2]
     same = {a: {"code": {"source": "s1", "git": {"commit": "abc"}}}, b: {"code": {"source": "s1", "git": {"commit": "abc"}}}}
     assert code_note(same)[0].startswith("Every cell below was built by code s1 (commit abc")
     mixed = {a: same[a], b: {"code": {"source": "s2", "git": {"commit": "def", "dirty": True}}, "stale_cell": "x"}}

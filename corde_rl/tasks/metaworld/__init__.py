@@ -25,8 +25,9 @@ def check_env_names(names: list[str]) -> None:
         import difflib
 
         near = {n: difflib.get_close_matches(n, known, n=1) for n in wrong}
-        hint = "; ".join(f"'{n}' (did you mean {m[0]}?)" if m else f"'{n}'" for n, m in near.items())
-        raise ValueError(f"env.env_names: {hint} not a Meta-World v3 env; known: {known}")
+        hint = "; ".join(f"'{n}' is not a Meta-World v3 env" + (f" (did you mean {m[0]}?)" if m else "")
+                         for n, m in near.items())
+        raise ValueError(f"env.env_names: {hint}; known: {known}")
 
 
 class MetaWorldTask(Task):

@@ -44,7 +44,7 @@ def smoke(tmp_path_factory):
     return base, teacher, base / "run" / "corde.pt", encoder
 
 
-@pytest.mark.parametrize("overrides,needles", [
+BAD_SETTINGS = [
     (["env.action_limit=-0.02"], ["env.action_limit=-0.02", "must be > 0"]),
     (["env.max_steps=0"], ["env.max_steps=0", "integer >= 1"]),
     (["env.max_steps=abc"], ["env.max_steps='abc'", "integer >= 1"]),
@@ -54,10 +54,34 @@ def smoke(tmp_path_factory):
     (["task=mt1", "env.env_names=[psh-v3]"], ["'psh-v3' is not a Meta-World v3 env (did you mean push-v3?)"]),
     (["task=mt10", "distill.tasks=[psh-v3]"], ["distill.tasks", "psh-v3"]),
     (["checkpoint_every=-1"], ["checkpoint_every"]),
-])
-def test_a_bad_setting_fails_before_anything_is_built(tmp_path, overrides, needles):
+]
+
+
+@pytest.mark.parametrize("overrides,needles", BAD_SETTINGS[:1] + BAD_SETTINGS[3:4])
+def test_a_bad_setting_stops_the_recipe_before_anything_is_built(tmp_path, overrides, needles):
     fails_fast(recipe("distill_corde", *overrides, cache=tmp_path / "cache", out=tmp_path / "run"), *needles,
                cache=tmp_path / "cache")
+
+
+@pytest.mark.parametrize("overrides,needles", BAD_SETTINGS)
+def test_a_bad_setting_is_refused_by_the_recipe_opening(overrides, needles):
+    """What ``start_run`` and the Builder's constructor check (before any artefact), in this process."""
+    from hydra import compose, initialize_config_dir
+
+    from corde_rl.builders import Builder, check_top_level_keys, yaml_keys
+    from corde_rl.config import validate_config
+
+    if any(o.startswith("task=mt") for o in overrides):
+        pytest.importorskip("metaworld")
+    config = ROOT / "recipes" / "config"
+    with initialize_config_dir(config_dir=str(config), version_base="1.3"):
+        cfg = compose(config_name="distill_corde", overrides=["budget=smoke", *overrides])
+    with pytest.raises(ValueError) as err:
+        check_top_level_keys(cfg, yaml_keys(config / "distill_corde.yaml"))
+        validate_config(cfg)
+        Builder(cfg)
+    for needle in needles:
+        assert needle in str(err.value), f"{needle!r} not in {err.value}"
 
 
 def test_evaluate_names_a_checkpoint_of_the_wrong_kind_task_or_shape(smoke, tmp_path):

@@ -1,7 +1,6 @@
 """Evaluation in worker processes (MultiSyncCollector) gives the episodes of the one-process block path."""
 import numpy as np
 import pytest
-import torch
 
 from corde_rl.evaluation.seeds import evaluate_over_seeds, evaluate_policy
 from corde_rl.tasks import get_task

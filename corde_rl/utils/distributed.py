@@ -62,14 +62,6 @@ class Strategy:
         dist.broadcast_object_list(box, src=0)
         return box[0]
 
-    def all_equal(self, value: float) -> bool:
-        """Whether every rank holds the same number (a cheap check that replicas agree)."""
-        if not self.distributed:
-            return True
-        t = torch.tensor([value, -value], dtype=torch.float64)
-        dist.all_reduce(t, op=dist.ReduceOp.MAX)
-        return bool(t[0] == value and -t[1] == value)
-
 
 _SINGLE = Strategy()
 _active: Strategy = _SINGLE
@@ -92,12 +84,6 @@ def init_distributed(device: torch.device | str = "cpu") -> Strategy:
         dist.init_process_group(backend=backend)
     _active = Strategy(rank=dist.get_rank(), world_size=dist.get_world_size())
     return _active
-
-
-def use_strategy(strategy: Strategy) -> None:
-    """Sets the active strategy (tests with a process group of their own; ``init_distributed`` otherwise)."""
-    global _active
-    _active = strategy
 
 
 @contextlib.contextmanager

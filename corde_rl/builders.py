@@ -32,7 +32,6 @@ from corde_rl.utils.timing import timed_training
 
 __all__ = ["Builder", "resolve_device", "make_task", "start_run"]
 
-CONCEPT_KINDS = ("autocgp", "himacon", "oracle", "none")
 GROWTH_CONCERNS = ("posterior", "target", "loss", "mapping", "optim")  # DistillConfig concerns incremental growth keeps
 # the modules whose code (and what they import) builds each kind; the builders' own text counts for all
 KIND_SOURCES = {
@@ -59,10 +58,10 @@ def container(node) -> dict:
 DEMO_SOURCE_KEYS = ("hdf5", "hdf5_obs_keys")  # where the demos come from: in the demos' own key only
 
 
-def data_key(cfg) -> dict:
-    """``cfg.data`` as artefacts downstream of the demos see it (the demos' source reaches them through
-    the demos' fingerprint)."""
-    return {k: v for k, v in container(cfg.data).items() if k not in DEMO_SOURCE_KEYS}
+def data_key(data) -> dict:
+    """The ``DataConfig`` as artefacts downstream of the demos see it (the demos' source reaches them
+    through the demos' fingerprint)."""
+    return {k: v for k, v in data.to_dict().items() if k not in DEMO_SOURCE_KEYS}
 
 
 def make_task(cfg):
@@ -134,40 +133,51 @@ def check_top_level_keys(cfg, own: set[str]) -> None:
 
 
 def distill_seed(cfg, group: str = "distill") -> int:
-    """``<group>.seed``, or the run's ``seed`` when null (teacher and encoder always use ``seed``)."""
-    own = cfg[group].get("seed")
-    return int(cfg.seed if own is None else own)
+    """``<group>.seed``, or the run's ``seed`` when null (teacher and encoder always use ``seed``); ``cfg``:
+    a recipe config or its validated ``Settings``."""
+    settings = as_settings(cfg)
+    own = settings[group].seed
+    return settings.run.seed if own is None else own
 
 
 def growth_steps(cfg) -> int:
     """Incremental experts' training steps: ``incremental.step_fraction`` of ``distill.steps`` (at least 1)."""
-    return max(1, round(float(cfg.incremental.step_fraction) * int(cfg.distill.steps)))
+    settings = as_settings(cfg)
+    return max(1, round(settings.incremental.step_fraction * settings.distill.steps))
+
+
+def as_settings(cfg):
+    from corde_rl.config import Settings, validate_config
+
+    return cfg if isinstance(cfg, Settings) else validate_config(cfg)
 
 
 class Builder:
+    """Everything is built from ``self.config``, the run's validated ``Settings`` (one dataclass per group),
+    never from the raw config."""
+
     def __init__(self, cfg, *, device="cpu", logger=None, progress: bool | None = None):
-        self.cfg, self.device, self.logger = cfg, torch.device(device), logger
-        self.progress = bool(cfg.get("progress", True) if progress is None else progress)
-        self.cache_dir = Path(cfg.cache_dir)
-        self.task = make_task(cfg)
+        self.config = as_settings(cfg)
+        self.device, self.logger = torch.device(device), logger
+        run = self.config.run
+        self.progress = run.progress if progress is None else bool(progress)
+        self.cache_dir = Path(run.cache_dir)
+        self.task = get_task(str(self.config.task.get("name")), **self.config.get("env", {}))
         self.fingerprints: dict[str, str] = {}
         self.artefacts: dict = {}  # kind -> the Artefact this run used (its fingerprint, code, stale flag)
         self._made: dict = {}  # id(module) -> (module, kind, artefact) of the teachers / encoders made here
         self.demo_stats: dict = {}
         self._dataset = None
         self.strategy = distributed.current()
-        self.resume = bool(cfg.get("resume", False))
-        self.checkpoint_every = int(cfg.get("checkpoint_every", 0) or 0)
-        self.reuse_stale = bool(cfg.get("reuse_stale", False))
-        self.retrain = {str(k) for k in (cfg.get("retrain") or ())}
+        self.resume, self.checkpoint_every, self.reuse_stale = run.resume, run.checkpoint_every, run.reuse_stale
+        self.retrain = set(run.retrain)
         self.check_task_names()
 
     def check_task_names(self) -> None:
         """Sub-task names in the config (``distill.tasks``, ``incremental.new_tasks``) exist in the task:
         checked before anything is built."""
         for group, key in (("distill", "tasks"), ("incremental", "new_tasks")):
-            node = self.cfg.get(group)
-            names = None if node is None else node.get(key)
+            names = getattr(self.config.get(group), key, None)
             if names is not None:
                 try:
                     self.task_indices({str(n): 1.0 for n in names})
@@ -227,12 +237,12 @@ class Builder:
         those of the HDF5 file ``cfg.data.hdf5`` (keyed by its content)."""
         if self._dataset is not None:
             return self._dataset
-        cfg, task = self.cfg, self.task
-        if cfg.data.get("hdf5"):
-            return self._demos_from_hdf5(Path(cfg.data.hdf5), cfg.data.get("hdf5_obs_keys"))
-        demo = task.check_demo_settings(container(cfg.task.get("demo") or {}))
+        data, task = self.config.data, self.task
+        if data.hdf5:
+            return self._demos_from_hdf5(Path(data.hdf5), data.hdf5_obs_keys)
+        demo = task.check_demo_settings(dict(self.config.task.get("demo") or {}))
         key = {"task": task.name, "env": task.settings, "scene": task.fingerprint(), "demo": demo,
-               "n_demos": int(cfg.data.n_demos), "seed": int(cfg.data.seed)}
+               "n_demos": data.n_demos, "seed": data.seed}
 
         def build(path: Path, resume: Path) -> None:
             from tqdm.auto import tqdm
@@ -249,7 +259,7 @@ class Builder:
     def _demos_from_hdf5(self, file: Path, obs_keys):
         from corde_rl.data.hdf5 import read_hdf5
 
-        keys = None if obs_keys is None else [str(k) for k in obs_keys]
+        keys = None if obs_keys is None else list(obs_keys)
         key = {"hdf5_sha256": hashlib.sha256(file.read_bytes()).hexdigest(), "obs_keys": keys}
 
         def build(path: Path, resume: Path) -> None:
@@ -271,13 +281,13 @@ class Builder:
         """Windows of the demos; multi-task: every task equally likely, or by ``task_weights`` ({task name:
         mass}; tasks left out are never drawn). Under data parallelism (``shard``) each rank draws its share
         of the global ``batch_size``, which the world size must divide."""
-        data = self.cfg.data
+        data = self.config.data
         size = int(batch_size or data.batch_size)
         world = self.strategy.world_size if shard else 1
         if size % world:
             raise ValueError(f"batch size {size} is not divisible by the {world} data-parallel ranks "
                              "(set data.batch_size / distill.batch_size / vdd.batch_size to a multiple)")
-        return make_replay_buffer(self.demos(), n_obs_steps=int(data.n_obs_steps), horizon=int(data.horizon),
+        return make_replay_buffer(self.demos(), n_obs_steps=data.n_obs_steps, horizon=data.horizon,
                                   batch_size=size // world,
                                   group_weights=None if task_weights is None else self.task_indices(task_weights))
 
@@ -295,30 +305,29 @@ class Builder:
     def make_teacher(self):
         from corde_rl.policies.diffusion import DiffusionPolicy
 
-        cfg, task = self.cfg, self.task
+        data, diffusion, task = self.config.data, self.config.diffusion, self.task
         return DiffusionPolicy(
-            obs_dim=task.obs_dim, action_dim=task.action_dim, horizon=int(cfg.data.horizon),
-            n_obs_steps=int(cfg.data.n_obs_steps), n_action_steps=int(cfg.data.n_action_steps),
-            denoiser=container(cfg.model), num_diffusion_steps=int(cfg.diffusion.num_steps),
-            schedule=cfg.diffusion.schedule, prediction_type=cfg.diffusion.prediction_type,
-            clip_sample=float(cfg.diffusion.clip_sample))
+            obs_dim=task.obs_dim, action_dim=task.action_dim, horizon=data.horizon, n_obs_steps=data.n_obs_steps,
+            n_action_steps=data.n_action_steps, denoiser=self.config.model.to_dict(),
+            num_diffusion_steps=diffusion.num_steps, schedule=diffusion.schedule,
+            prediction_type=diffusion.prediction_type, clip_sample=diffusion.clip_sample)
 
     def teacher(self, retrain: bool = False):
         """The teacher for data / model / diffusion / optim / seed, trained once on these demos."""
         from corde_rl.training.teacher import train_diffusion_policy
 
-        cfg, dataset = self.cfg, self.demos()
-        key = {k: container(cfg[k]) for k in ("model", "diffusion", "optim")} | {"data": data_key(cfg),
-                                                                                "seed": int(cfg.seed)}
+        config, dataset = self.config, self.demos()
+        key = {k: config[k].to_dict() for k in ("model", "diffusion", "optim")} | {"data": data_key(config.data),
+                                                                                  "seed": config.run.seed}
 
         def build(path: Path, resume: Path) -> None:
-            seed_everything(int(cfg.seed))
+            seed_everything(config.run.seed)
             policy = self.make_teacher()
             policy.set_normalizers(dataset["observation"], dataset["action"])
             teacher = train_diffusion_policy(policy.to(self.device), self.replay_buffer(), device=self.device,
                                              logger=self.logger, progress=self.progress,
                                              checkpoint=self.checkpoint_spec(resume, "teacher", key),
-                                             **container(cfg.optim))
+                                             **config.optim.to_dict())
             save_checkpoint(path / "teacher.pt", teacher, kind="diffusion_policy", config=key, task=self.task.name)
 
         art = self._record(self._cached("teacher", config=key, build=build, rebuild=retrain,
@@ -334,40 +343,37 @@ class Builder:
         from corde_rl.concepts.reference import UniformConcepts
         from corde_rl.concepts.training import train_autocgp, train_himacon
 
-        cfg, c = self.cfg, self.cfg.concepts
-        if c.kind not in CONCEPT_KINDS:
-            raise ValueError(f"concepts.kind='{c.kind}': must be one of {CONCEPT_KINDS}")
+        config, c = self.config, self.config.concepts
         if c.kind == "oracle":
             encoder = self.task.oracle_concepts()
             if encoder is None:
                 raise ValueError(f"concepts.kind=oracle: task '{self.task.name}' has no oracle phases")
-            if int(c.n_concepts) != encoder.n_concepts:
+            if c.n_concepts != encoder.n_concepts:
                 raise ValueError(f"concepts.n_concepts={c.n_concepts}: the oracle of task '{self.task.name}' "
                                  f"has {encoder.n_concepts} phases")
             self.fingerprints["concepts"] = f"oracle-{self.task.name}-{encoder.n_concepts}"
             self.artefacts.pop("concepts", None)
             return self._made_by(encoder.to(self.device), "concepts", self.fingerprints["concepts"])
         if c.kind == "none":
-            self.fingerprints["concepts"] = f"none-{int(c.n_concepts)}"
+            self.fingerprints["concepts"] = f"none-{c.n_concepts}"
             self.artefacts.pop("concepts", None)
-            return self._made_by(UniformConcepts(int(c.n_concepts)).to(self.device), "concepts",
+            return self._made_by(UniformConcepts(c.n_concepts).to(self.device), "concepts",
                                  self.fingerprints["concepts"])
         dataset = self.demos()
-        key = {"data": data_key(cfg), "concepts": container(c), "seed": int(cfg.seed)}
+        key = {"data": data_key(config.data), "concepts": c.own_settings(), "seed": config.run.seed}
 
         def build(path: Path, resume: Path) -> None:
-            seed_everything(int(cfg.seed))
-            common = dict(n_obs_steps=int(cfg.data.n_obs_steps), n_concepts=int(c.n_concepts), steps=int(c.steps),
-                          lr=float(c.lr), d_model=int(c.d_model), device=self.device, progress=self.progress,
-                          logger=self.logger, checkpoint=self.checkpoint_spec(resume, "concepts", key))
+            seed_everything(config.run.seed)
+            common = dict(n_obs_steps=config.data.n_obs_steps, n_concepts=c.n_concepts, steps=c.steps, lr=c.lr,
+                          d_model=c.d_model, device=self.device, progress=self.progress, logger=self.logger,
+                          checkpoint=self.checkpoint_spec(resume, "concepts", key))
             buffer = self.replay_buffer(shard=False)  # replicated on every rank (corde_rl.concepts.training)
             if c.kind == "autocgp":
-                encoder = train_autocgp(dataset, buffer, horizon=int(cfg.data.horizon),
-                                        goal_offset=int(c.goal_offset), **common)
+                encoder = train_autocgp(dataset, buffer, horizon=config.data.horizon, goal_offset=c.goal_offset,
+                                        **common)
             else:
-                encoder = train_himacon(dataset, buffer, horizons=tuple(c.horizons), modalities=tuple(c.modalities),
-                                        d_concept=int(c.d_concept), coherence=float(c.coherence),
-                                        seed=int(cfg.seed), **common)
+                encoder = train_himacon(dataset, buffer, horizons=c.horizons, modalities=c.modalities,
+                                        d_concept=c.d_concept, coherence=c.coherence, seed=config.run.seed, **common)
             save_checkpoint(path / "encoder.pt", encoder, kind=c.kind, config=key, task=self.task.name)
 
         art = self._record(self._cached("concepts", config=key, build=build, upstream=self.upstream("demos")))
@@ -380,7 +386,7 @@ class Builder:
         """``cfg.distill`` (or ``distill``) as the validated ``DistillConfig``: what every CoRDE piece is built from."""
         from corde_rl.config.schema import DistillConfig
 
-        d = self.cfg.distill if distill is None else distill
+        d = self.config.distill if distill is None else distill
         return d if isinstance(d, DistillConfig) else DistillConfig.from_mapping(container(d), "distill")
 
     def corde_policy(self, teacher, encoder, distill=None):
@@ -392,10 +398,10 @@ class Builder:
         from corde_rl.policies.corde import CoRDEPolicy
 
         d = self.distill_config(distill)
-        seed = distill_seed(self.cfg)
+        seed = self.distill_seed(d)
         seed_everything(seed)  # LoRA A, the router and the batches: the distillation's own seed
         init = d.part("mapping_init")
-        prior = ConceptPriorNet(encoder, n_concepts=int(self.cfg.concepts.n_concepts), n_experts=d.n_experts,
+        prior = ConceptPriorNet(encoder, n_concepts=self.config.concepts.n_concepts, n_experts=d.n_experts,
                                 mapping_init=init["mapping_init"], init_noise=init["mapping_init_noise"],
                                 generator=torch.Generator().manual_seed(seed), init_peak=init["mapping_init_peak"])
         experts = LoRAExperts(teacher.denoiser, **d.part("lora"))
@@ -417,7 +423,7 @@ class Builder:
         teacher = self.teacher() if teacher is None else self._own(teacher, "teacher")
         encoder = self.concept_encoder() if encoder is None else self._own(encoder, "concepts")
         d = self.distill_config(distill)
-        key = d.cache_key() | {"seed": distill_seed(self.cfg), "n_concepts": int(self.cfg.concepts.n_concepts)}
+        key = d.cache_key() | {"seed": self.distill_seed(d), "n_concepts": self.config.concepts.n_concepts}
         weights = None if d.tasks is None else {name: 1.0 for name in d.tasks}
 
         def build(path: Path, resume: Path) -> None:
@@ -446,7 +452,7 @@ class Builder:
                         lr_experts=d.lr_experts, lr_router=d.lr_router, cosine_lr=d.cosine_lr,
                         hooks=[hook], logger=self.logger, device=self.device, progress=self.progress,
                         frozen_experts=frozen_experts, checkpoint=self.checkpoint_spec(resume, "corde", key))
-        save_checkpoint(path / "corde.pt", policy, kind="corde", config=key, extra={"eval": self.corde_sampling()},
+        save_checkpoint(path / "corde.pt", policy, kind="corde", config=key, extra={"eval": d.sampling().given()},
                         task=self.task.name)
 
     def _load_corde(self, path: Path, d, key: dict | None = None):
@@ -465,37 +471,39 @@ class Builder:
         over all experts. Returns (artefact, policy)."""
         from corde_rl.policies.expansion import add_experts
 
-        d, inc = self.distill_config(), self.cfg.incremental
-        new_tasks = [str(t) for t in inc.new_tasks]
-        share = float(inc.new_share)
+        d, inc = self.distill_config(), self.config.incremental
+        new_tasks = list(inc.new_tasks)
+        share = inc.new_share
         weights = {t: share / len(new_tasks) for t in new_tasks} | (
             {t: (1.0 - share) / len(old_tasks) for t in old_tasks} if share < 1.0 else {})
-        seed = distill_seed(self.cfg)
-        steps = growth_steps(self.cfg)
+        seed = self.distill_seed(d)
+        steps = growth_steps(self.config)
         # the growth keeps the base's E-step, targets, loss, P_CE update and optimiser, with its own budget
         shared = {k: v for concern in GROWTH_CONCERNS for k, v in d.part(concern).items() if k != "steps"}
-        key = {"incremental": {k: v for k, v in container(inc).items() if k != "retrain_all" and v is not None},
+        key = {"incremental": {k: v for k, v in inc.to_dict().items() if k != "retrain_all" and v is not None},
                "steps": steps, "old_tasks": list(old_tasks), "seed": seed} | shared
 
         def build(path: Path, resume: Path) -> None:
             seed_everything(seed)
-            policy = add_experts(base, int(inc.new_experts), new_mass=inc.get("new_mass"), new_peak=float(inc.new_peak),
+            policy = add_experts(base, inc.new_experts, new_mass=inc.new_mass, new_peak=inc.new_peak,
                                  generator=torch.Generator().manual_seed(seed)).to(self.device).train()
             self._distil_and_save(policy, teacher, d, path, key=key, steps=steps, task_weights=weights,
-                                  mapping_warmup=int(inc.mapping_warmup), frozen_experts=base.experts.n_experts,
+                                  mapping_warmup=inc.mapping_warmup, frozen_experts=base.experts.n_experts,
                                   resume=resume)
 
         upstream = self.upstream("teacher", "concepts") | {"base": base_fingerprint}
         art = self._cached("corde", config=key, build=build, rebuild=retrain, upstream=upstream)
         return art, self._load_corde(art.path / "corde.pt", d, key)
 
+    def distill_seed(self, d=None) -> int:
+        """The distillation's seed (``distill.seed``, or the run's when null)."""
+        d = self.config.distill if d is None else d
+        return self.config.run.seed if d.seed is None else d.seed
+
     def corde_sampling(self) -> dict:
-        """CoRDE's own inference settings from ``cfg.distill`` (what a corde.pt carries in ``extra.eval``)."""
-        e = self.cfg.distill.eval
-        own = {"nfe": int(e.nfe), "sampler": str(e.sampler), "fresh_start": float(self.cfg.distill.fresh_start),
-               "warm_start": e.get("warm_start"), "refine_start": e.get("refine_start"),
-               "n_action_steps": e.get("n_action_steps"), "noise_persistence": e.get("noise_persistence")}
-        return {k: v for k, v in own.items() if v is not None}  # a null key leaves eval/*'s value
+        """CoRDE's own inference settings from ``distill`` (what a corde.pt carries in ``extra.eval``; a null
+        key leaves ``eval.*``'s value)."""
+        return self.config.distill.sampling().given()
 
     # VDD
     def vdd(self, teacher=None, retrain: bool = False):
@@ -504,17 +512,16 @@ class Builder:
         from corde_rl.training.vdd import train_vdd
 
         teacher = self.teacher() if teacher is None else self._own(teacher, "teacher")
-        v = self.cfg.vdd
-        key = {k: x for k, x in container(v).items() if k not in ("gate", "seed")} | {"seed": distill_seed(self.cfg, "vdd")}
-        backbone = str(v.get("backbone", "own"))  # absent from vdd/default.yaml: its artefacts keep their keys
+        v = self.config.vdd
+        key = v.cache_key() | {"seed": distill_seed(self.config, "vdd")}
 
         def build(path: Path, resume: Path) -> None:
             seed_everything(key["seed"])
-            policy = VDDPolicy.from_teacher(teacher, str(v.gate), backbone, **container(v.net)).to(self.device)
-            train_vdd(policy, teacher, buffer=self.replay_buffer(int(v.batch_size)), steps=int(v.steps), lr=float(v.lr),
-                      lr_gate=float(v.lr_gate), expert_steps=int(v.expert_steps), t_range=tuple(v.t_range),
-                      n_samples=int(v.n_samples), cosine_lr=bool(v.cosine_lr), logger=self.logger,
-                      device=self.device, progress=self.progress, checkpoint=self.checkpoint_spec(resume, "vdd", key))
+            policy = VDDPolicy.from_teacher(teacher, v.gate, v.backbone, **v.net_settings()).to(self.device)
+            train_vdd(policy, teacher, buffer=self.replay_buffer(v.batch_size), steps=v.steps, lr=v.lr,
+                      lr_gate=v.lr_gate, expert_steps=v.expert_steps, t_range=v.t_range, n_samples=v.n_samples,
+                      cosine_lr=v.cosine_lr, logger=self.logger, device=self.device, progress=self.progress,
+                      checkpoint=self.checkpoint_spec(resume, "vdd", key))
             save_checkpoint(path / "vdd.pt", policy, kind="vdd", config=key, task=self.task.name)
 
         art = self._record(self._cached("vdd", config=key, build=build, rebuild=retrain,
@@ -522,22 +529,18 @@ class Builder:
         self.vdd_path = art.path / "vdd.pt"
         policy = load_checkpoint(self.vdd_path, map_location=self.device, expect_kind="vdd",
                                  expect_task=self.task.name, expect_config=key)[0]
-        policy.gate = str(v.gate)
+        policy.gate = v.gate
         return policy.eval()
 
     # evaluation
     def eval_sampling(self, overrides: dict | None = None) -> dict:
-        """The teacher's sampling from ``cfg.eval`` (``overrides``: e.g. ``corde_sampling()``, non-null keys win)."""
-        e = self.cfg.eval
-        out = {"nfe": e.nfe, "sampler": str(e.sampler), "warm_start": e.get("warm_start"),
-               "fresh_start": e.get("fresh_start"), "refine_start": e.get("refine_start"),
-               "n_action_steps": e.get("n_action_steps"), "noise_persistence": e.get("noise_persistence")}
-        return out | {k: v for k, v in (overrides or {}).items() if v is not None}
+        """The teacher's sampling from ``eval`` (``overrides``: e.g. ``corde_sampling()``, non-null keys win)."""
+        return self.config.eval.sampling().merge(overrides).to_dict()
 
     def evaluate(self, policy, sampling: dict | None = None):
-        """``policy`` on every seed of ``cfg.eval``: (summary, per-seed metrics, results)."""
-        e = self.cfg.eval
+        """``policy`` on every seed of ``eval``: (summary, per-seed metrics, results)."""
+        e = self.config.eval
         sampling = self.eval_sampling() if sampling is None else sampling
-        return evaluate_over_seeds(policy, self.task, seeds=list(e.seeds), n_episodes=int(e.n_episodes),
-                                   device=self.device, progress=self.progress, workers=int(e.get("workers", 1)),
-                                   backend=str(e.get("backend", "multiprocess")), **sampling)
+        return evaluate_over_seeds(policy, self.task, seeds=list(e.seeds), n_episodes=e.n_episodes,
+                                   device=self.device, progress=self.progress, workers=e.workers,
+                                   backend=e.backend, **sampling)

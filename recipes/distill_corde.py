@@ -11,7 +11,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 from tensordict import TensorDict
 
-from corde_rl.builders import Builder, distill_seed, start_run
+from corde_rl.builders import Builder, start_run
 from corde_rl.evaluation.pictures import save_rollout_artefacts
 from corde_rl.evaluation.rollout_routing import rollout_report
 from corde_rl.metrics.expert_usage import plot_concepts_experts_tasks
@@ -50,7 +50,7 @@ def main(cfg: DictConfig) -> dict:
         return {}
     sampling = b.corde_sampling()
     copy_checkpoint(b.corde_path, run_dir / "corde.pt", {"eval": sampling})  # this run's sampling
-    seed_everything(int(cfg.seed))  # the diagnostics' batch: the same whether the artefacts were built or reused
+    seed_everything(b.config.run.seed)  # the diagnostics' batch: the same whether the artefacts were built or reused
     with torch.no_grad():
         td = b.corde_pipeline(policy)(b.replay_buffer(4096).sample().to(device))
     routing = routing_diagnostics(td["router_probs"], td["responsibility"])
@@ -69,11 +69,11 @@ def main(cfg: DictConfig) -> dict:
         plot_concepts_experts_tasks(per_task, mapping.numpy(),
                                     experts_by_task=np.array(list(rollout["usage_per_task"].values())),
                                     names=list(b.task.groups), path=run_dir / "concepts_experts_tasks.png")
-    sweep = {int(n): b.evaluate(policy, corde_sampling | {"nfe": int(n)})[0] for n in cfg.distill.eval.nfe_sweep}
+    sweep = {int(n): b.evaluate(policy, corde_sampling | {"nfe": int(n)})[0] for n in b.config.distill.eval.nfe_sweep}
     teacher_summary = b.evaluate(teacher)[0] if cfg.eval_teacher else {}
     obs = dataset["observation"][: teacher.n_obs_steps].unsqueeze(0).to(device)
     method = HydraConfig.get().runtime.choices.get("distill", "corde")
-    metrics = {"method": method, "task": b.task.name, "seed": cfg.seed, "distill_seed": distill_seed(cfg)} | summary | {
+    metrics = {"method": method, "task": b.task.name, "seed": cfg.seed, "distill_seed": b.distill_seed()} | summary | {
         "h_route": routing["h_route"], "h_post": routing["h_post"], "ppl": routing["ppl"],
         "usage_min": routing["usage_min"], "mapping_information": routing["mapping_information"],
         "params_experts": count(policy.experts.lora_parameters()),

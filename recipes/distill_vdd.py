@@ -29,7 +29,7 @@ def main(cfg: DictConfig) -> dict:
     summary, per_seed, results = b.evaluate(policy)  # distill_vdd.yaml: one call per plan, no warm start
     save_rollout_artefacts(b.task, results[0], run_dir=run_dir,
                            title=f"VDD: success {per_seed[0]['success_rate']:.2f}",
-                           plot=bool(cfg.eval.plot))
+                           plot=b.config.eval.plot)
     rollout = rollout_report(policy.route, policy.net.n_experts, task=b.task, result=results[0], run_dir=run_dir,
                              device=device, name="VDD")
     rollout["route"] = "the gate's likeliest component at each replan"

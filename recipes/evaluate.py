@@ -8,6 +8,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from corde_rl.builders import make_task, start_run
+from corde_rl.config import EvalConfig
 from corde_rl.evaluation.seeds import SAMPLING_KEYS, evaluate_over_seeds
 from corde_rl.evaluation.pictures import save_rollout_artefacts
 from corde_rl.utils.checkpoint import load_checkpoint
@@ -19,9 +20,8 @@ def checkpoint_sampling(eval_cfg, payload: dict) -> dict:
     fresh start) fill every key not given on the command line."""
     own = payload.get("extra", {}).get("eval", {})
     given = {o.split("=", 1)[0].lstrip("+~") for o in HydraConfig.get().overrides.task}
-    sampling = {k: eval_cfg.get(k) for k in SAMPLING_KEYS}
-    return sampling | {k: v for k, v in own.items()
-                       if k in SAMPLING_KEYS and v is not None and f"eval.{k}" not in given}
+    sampling = EvalConfig.from_mapping(eval_cfg).sampling()
+    return sampling.merge({k: v for k, v in own.items() if k in SAMPLING_KEYS and f"eval.{k}" not in given}).to_dict()
 
 
 @hydra.main(config_path="config", config_name="evaluate", version_base="1.3")

@@ -32,14 +32,14 @@ def main(cfg: DictConfig) -> dict:
     save_rollout_artefacts(b.task, results[0], run_dir=run_dir,
                            title=f"teacher, NFE {summary['nfe']}: success "
                            f"{first['success_rate']:.2f}, entropy {first.get('task_entropy', float('nan')):.2f}",
-                           plot=bool(cfg.eval.plot))
+                           plot=b.config.eval.plot)
     metrics = {"method": "teacher", "task": b.task.name, "seed": cfg.seed} | summary | {
         f"demo_{k}" if not k.startswith("demo_") else k: v for k, v in b.demo_stats.items() if k != "path"
     } | {"params_trunk": sum(p.numel() for p in teacher.parameters()), "fingerprints": b.fingerprints,
          "per_seed": per_seed}
     metrics = write_metrics(run_dir, metrics, b)
     log_metrics(logger, {f"eval/{k}": summary[k] for k in summary if k.endswith(("_rate", "_entropy", "_std"))},
-                int(cfg.optim.steps))
+                b.config.optim.steps)
     print(f"teacher NFE {summary['nfe']} ({summary['sampler']}): success {summary['success_rate']:.3f} "
           f"± {summary['success_rate_std']:.3f}, task entropy {summary.get('task_entropy', float('nan')):.3f} "
           f"± {summary.get('task_entropy_std', float('nan')):.3f} over {len(per_seed)} x {summary['n_episodes']} rollouts")

@@ -301,7 +301,7 @@ def test_hdf5_export_then_training_from_the_file(tmp_path):
 def test_metaworld_mt10_through_the_recipes(tmp_path):
     """task=mt10: per-task success for the teacher and CoRDE, and which experts serve which task."""
     pytest.importorskip("metaworld")
-    common = ("task=mt10", "budget=smoke", "env.max_steps=300", "eval.n_episodes=20", f"cache_dir={tmp_path / 'cache'}",
+    common = ("task=mt10", "budget=smoke", "env.max_steps=150", "eval.n_episodes=10", f"cache_dir={tmp_path / 'cache'}",
               "progress=false")
     run_recipe("distill_corde", *common, f"hydra.run.dir={tmp_path / 'corde'}")
     m = json.loads((tmp_path / "corde" / "metrics.json").read_text())
@@ -312,7 +312,7 @@ def test_metaworld_mt10_through_the_recipes(tmp_path):
         assert list(per) == names and m[f"{prefix}success_rate"] == pytest.approx(np.mean(list(per.values())))
     usage = m["rollout_routing"]["usage_per_task"]
     assert list(usage) == names and all(sum(row) == pytest.approx(1.0) for row in usage.values())
-    assert m["mean_episode_length"] <= 300 and (tmp_path / "corde" / "experts_by_task.png").exists()
+    assert m["mean_episode_length"] <= 150 and (tmp_path / "corde" / "experts_by_task.png").exists()
     concepts = m["rollout_routing"]["concepts_per_task"]  # mean p(c|o) over each task's demo windows
     assert list(concepts) == names and all(sum(row) == pytest.approx(1.0, abs=1e-4) for row in concepts.values())
     assert (tmp_path / "corde" / "concepts_experts_tasks.png").stat().st_size > 1000

@@ -18,7 +18,7 @@ from corde_rl.diffusion.schedule import PREDICTION_TYPES
 SCHEDULES = ("cosine", "linear")  # NoiseSchedule(kind=...)
 BACKENDS = ("csv", "wandb", "tensorboard")  # corde_rl.utils.logging.BACKENDS
 WANDB_MODES = ("online", "offline", "disabled")
-CONCEPT_KINDS = ("autocgp", "himacon", "oracle", "none")  # corde_rl.builders.CONCEPT_KINDS
+CONCEPT_KINDS = ("autocgp", "himacon", "oracle", "none")  # Builder.concept_encoder
 LEARNT_CONCEPTS = ("autocgp", "himacon")
 LAMBDA_MODES = ("confidence", "fixed")  # PosteriorNet.LAMBDA_MODES
 LOSS_WEIGHTINGS = ("uniform", "truncated_snr")  # CoRDELoss.WEIGHTINGS
@@ -32,6 +32,16 @@ ARTEFACT_KINDS = ("demos", "teacher", "concepts", "corde", "vdd")  # corde_rl.ut
 MODEL_KINDS = {  # denoiser kind -> its settings and their defaults (DiffusionTransformer, MLPDenoiser)
     "transformer": {"d_model": 64, "n_layers": 2, "n_heads": 4, "mlp_mult": 4},
     "mlp": {"hidden": 256, "n_layers": 4},
+}
+CONCEPT_SETTINGS = {  # concepts.kind -> the settings it reads (recipes/config/concepts/<kind>.yaml)
+    "autocgp": ("kind", "n_concepts", "steps", "goal_offset", "lr", "d_model"),
+    "himacon": ("kind", "n_concepts", "steps", "lr", "d_model", "d_concept", "horizons", "modalities", "coherence"),
+    "oracle": ("kind", "n_concepts"),
+    "none": ("kind", "n_concepts"),
+}
+VDD_NET_SETTINGS = {  # vdd.backbone -> the vdd.net settings it reads (recipes/config/vdd/{default,trunk}.yaml)
+    "own": ("n_experts", "d_model", "n_layers", "n_heads", "gate_hidden", "min_std", "init_std", "init_bias_std"),
+    "trunk": ("n_experts", "rank", "alpha", "lora_mlp", "gate_hidden", "min_std", "init_std", "start"),
 }
 ENCODER_HEADS = 4  # the learnt concept encoders' attention heads (HistoryTransformer's default)
 
@@ -225,6 +235,45 @@ class ConceptsConfig(Config):
              "must be a non-empty list of disjoint state ranges [low, high) with 0 <= low < high")
         need(self, "coherence", -1.0 <= self.coherence <= 1.0, "must be a cosine in [-1, 1]")
 
+    def own_settings(self) -> dict:
+        """The settings this kind reads (its yaml's keys: what keys its encoder), not the other kinds'."""
+        return {name: to_plain(getattr(self, name)) for name in CONCEPT_SETTINGS[self.kind]}
+
+
+@dataclass(frozen=True, kw_only=True)
+class SamplingConfig(Config):
+    """One planning scheme for evaluation (what ``make_eval_actor`` takes): ``eval.*`` for every policy, a
+    CoRDE's own ``distill.eval.*`` over it. Null: not set at this level (``merge`` keeps the one below)."""
+
+    GROUP: ClassVar[str] = "sampling"
+
+    nfe: int | None = None
+    sampler: str | None = None
+    fresh_start: float | None = None
+    warm_start: float | None = None
+    refine_start: float | None = None
+    n_action_steps: int | None = None
+    noise_persistence: float | None = None
+
+    def check(self) -> None:
+        at_least(self, "nfe", low=1, null="the chain's full length")
+        need(self, "sampler", self.sampler is None or self.sampler in SAMPLERS, f"must be one of {sorted(SAMPLERS)}")
+        for name in ("fresh_start", "warm_start", "refine_start"):
+            fraction(self, name, null="not set")
+        at_least(self, "n_action_steps", low=1, null="not set")
+        unit_interval(self, "noise_persistence", null="not set")
+
+    def merge(self, over: SamplingConfig | dict | None) -> SamplingConfig:
+        """This scheme with every non-null setting of ``over`` in its place."""
+        if over is None:
+            return self
+        over = over if isinstance(over, SamplingConfig) else SamplingConfig.from_mapping(over)
+        return dataclasses.replace(self, **over.given())
+
+    def given(self) -> dict:
+        """The settings set at this level (a CoRDE checkpoint's ``extra.eval``)."""
+        return {k: v for k, v in self.to_dict().items() if v is not None}
+
 
 @dataclass(frozen=True, kw_only=True)
 class EvalConfig(Config):
@@ -257,6 +306,10 @@ class EvalConfig(Config):
         fraction(self, "refine_start", null="no refinement")
         unit_interval(self, "noise_persistence", null="every plan draws its own noise")
 
+    def sampling(self) -> SamplingConfig:
+        """The scheme every policy is evaluated at unless it brings its own."""
+        return SamplingConfig(**{f.name: getattr(self, f.name) for f in dataclasses.fields(SamplingConfig)})
+
 
 @dataclass(frozen=True, kw_only=True)
 class DistillEvalConfig(Config):
@@ -280,6 +333,11 @@ class DistillEvalConfig(Config):
         fraction(self, "refine_start", null="eval.refine_start")
         unit_interval(self, "noise_persistence", null="eval.noise_persistence")
         need(self, "nfe_sweep", min(self.nfe_sweep, default=1) >= 1, "every entry must be an integer >= 1")
+
+    def sampling(self, fresh_start: float) -> SamplingConfig:
+        """CoRDE's own scheme (its plans start at ``fresh_start``, the level it was distilled for)."""
+        own = {f.name: getattr(self, f.name) for f in dataclasses.fields(SamplingConfig) if hasattr(self, f.name)}
+        return SamplingConfig(**own, fresh_start=fresh_start)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -326,6 +384,10 @@ class DistillConfig(Config):
         inference, data) as plain values: what the module of that concern is built from."""
         return {f.name: to_plain(getattr(self, f.name)) for f in dataclasses.fields(self)
                 if f.metadata.get("concern") == concern}
+
+    def sampling(self) -> SamplingConfig:
+        """CoRDE's own planning scheme (``distill.eval``, from the fresh start it was distilled for)."""
+        return self.eval.sampling(self.fresh_start)
 
     def cache_key(self) -> dict:
         """What shapes a distilled CoRDE (every field the schema marks as keyed; ``tasks`` only when set)."""
@@ -459,3 +521,11 @@ class VDDConfig(Config):
         need(self, "t_range", 0 <= low < high, "must be diffusion steps [low, high) with 0 <= low < high")
         one_of(self, "gate", VDD_GATES)
         one_of(self, "backbone", VDD_BACKBONES)
+
+    def net_settings(self) -> dict:
+        """The ``net`` settings this backbone reads (what ``VDDPolicy.from_teacher`` takes)."""
+        return {name: to_plain(getattr(self.net, name)) for name in VDD_NET_SETTINGS[self.backbone]}
+
+    def cache_key(self) -> dict:
+        """What shapes a distilled VDD: every setting but the inference-only gate and the seed (keyed as resolved)."""
+        return {k: v for k, v in self.to_dict().items() if k not in ("gate", "seed")} | {"net": self.net_settings()}

@@ -20,14 +20,25 @@ GROUPS: dict[str, type[Config]] = {
 FREE_GROUPS = ("task", "env")  # the task layer checks these; here only their shape and task.name
 
 
-def validate_config(cfg: Mapping | DictConfig) -> dict[str, object]:
+class Settings(dict):
+    """``validate_config``'s result: {"run": RunConfig, group: its dataclass, "task" / "env": dict}, each
+    also an attribute (``settings.data.horizon``); a group the recipe's config lacks is a clear error."""
+
+    def __getattr__(self, name: str):
+        try:
+            return self[name]
+        except KeyError:
+            raise AttributeError(f"this recipe's config has no '{name}' group (it has {sorted(self)})") from None
+
+
+def validate_config(cfg: Mapping | DictConfig) -> Settings:
     """Checks every known group present in ``cfg`` (absent ones are skipped, unknown top-level keys
     ignored) and the settings that must agree across groups; raises ``ConfigError`` naming the key.
-    Returns {"run": RunConfig of the shared top-level keys, group: its dataclass, "task" / "env": dict}."""
+    Returns the ``Settings`` the run is built from."""
     if not isinstance(cfg, (Mapping, DictConfig)):
         raise ConfigError("config", type(cfg).__name__, "must be a mapping (a dict or DictConfig)")
     top = [f.name for f in dataclasses.fields(RunConfig)]
-    out: dict[str, object] = {"run": RunConfig.from_mapping({k: _get(cfg, k) for k in top if k in cfg}, "")}
+    out = Settings(run=RunConfig.from_mapping({k: _get(cfg, k) for k in top if k in cfg}, ""))
     given: set[str] = set()
     for name in cfg.keys():
         if name in GROUPS:

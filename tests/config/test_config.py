@@ -119,8 +119,18 @@ def test_learnt_concept_defaults_are_the_yaml_defaults(make, kind):
     assert {k: plain[k] for k in yaml} == yaml
 
 
+@pytest.mark.parametrize("kind", schema.CONCEPT_KINDS)
+def test_a_concept_kind_keys_its_encoder_by_its_own_yaml_settings(make, kind):
+    """What keys an encoder is what its kind's yaml sets: another kind's setting changes nothing."""
+    yaml = OmegaConf.to_container(make("train_concepts", f"concepts={kind}").concepts)
+    cfg = ConceptsConfig.from_mapping(yaml)
+    assert cfg.own_settings() == yaml
+    other = "goal_offset" if kind != "autocgp" else "coherence"
+    changed = ConceptsConfig.from_mapping(yaml | {other: 0.25 if other == "coherence" else 7})
+    assert changed.own_settings() == cfg.own_settings()
+
+
 def test_choices_match_the_modules():
-    from corde_rl.builders import CONCEPT_KINDS
     from corde_rl.diffusion import NoiseSchedule
     from corde_rl.modules.pipeline import FRESH_TARGETS
     from corde_rl.modules.routing import PosteriorNet
@@ -130,7 +140,7 @@ def test_choices_match_the_modules():
 
     from corde_rl.utils.cache import ARTEFACT_VERSIONS
 
-    assert set(schema.CONCEPT_KINDS) == set(CONCEPT_KINDS) and set(schema.BACKENDS) == set(BACKENDS)
+    assert set(schema.CONCEPT_KINDS) == set(schema.CONCEPT_SETTINGS) and set(schema.BACKENDS) == set(BACKENDS)
     assert set(schema.ARTEFACT_KINDS) == set(ARTEFACT_VERSIONS)
     from corde_rl.evaluation.parallel import BACKENDS as EVAL_BACKENDS
 
@@ -277,3 +287,30 @@ def test_a_corde_cache_key_is_derived_from_the_schema():
     assert base.cache_key() == dc.replace(base, beta=0.0, top_k=2).cache_key()
     assert dc.replace(base, tasks=("reach-v3",)).cache_key()["tasks"] == ["reach-v3"]
     assert base.part("lora") == {"n_experts": 8, "rank": 3, "alpha": 8.0, "lora_mlp": False, "init_b_std": 0.0}
+
+
+def test_sampling_merges_a_policys_own_scheme_over_the_runs(make):
+    """eval.* is every policy's scheme; a CoRDE's distill.eval.* wins where set, and a null leaves eval.*'s value."""
+    from corde_rl.config import EvalConfig, SamplingConfig
+
+    run = EvalConfig(warm_start=0.3, nfe=64, sampler="ancestral").sampling()
+    cfg = DistillConfig.from_mapping(OmegaConf.to_container(make("distill_corde").distill))
+    merged = run.merge(cfg.sampling())
+    assert (merged.nfe, merged.sampler, merged.warm_start, merged.fresh_start) == (1, "ddim", 0.2, 0.8)
+    fresh = DistillConfig.from_mapping(OmegaConf.to_container(make("distill_corde").distill)
+                                       | {"eval": {"warm_start": None, "nfe": 1}})
+    assert run.merge(fresh.sampling()).warm_start == 0.3  # null: the run's value stays
+    assert EvalConfig(warm_start=None).sampling().merge(fresh.sampling()).warm_start is None
+    with pytest.raises(ConfigError, match=r"^sampling\.warm_start=1\.5: must be a number in \(0, 1\]"):
+        run.merge({"warm_start": 1.5})
+    assert SamplingConfig().merge(None) == SamplingConfig()
+
+
+@pytest.mark.parametrize("choice", ["default", "trunk"])
+def test_a_vdd_backbone_reads_its_own_yaml_net_settings(make, choice):
+    from corde_rl.config import VDDConfig
+
+    yaml = OmegaConf.to_container(make("distill_vdd", f"vdd={choice}").vdd)
+    cfg = VDDConfig.from_mapping(yaml)
+    assert cfg.net_settings() == yaml["net"]
+    assert "gate" not in cfg.cache_key() and cfg.cache_key()["net"] == yaml["net"]

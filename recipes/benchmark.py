@@ -48,7 +48,7 @@ def table_cells(cfg: DictConfig) -> list:
     t = cfg.table
     methods = OmegaConf.to_container(t.methods, resolve=True)
     return make_cells(methods, list(t.seeds), common=list(t.common), fingerprint=composed_config_key,
-                      code=lambda recipe: recipe_code_key(recipe, ROOT))
+                      code=lambda recipe: recipe_code_key(recipe, ROOT, str(cfg.task.name)))
 
 
 def cells_dir(cfg: DictConfig) -> Path:

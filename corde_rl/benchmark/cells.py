@@ -5,6 +5,7 @@ given a ``fingerprint``, the recipe's whole composed config, so a changed defaul
 it is finished when its ``metrics.json`` exists (the recipes write it last), so an interrupted
 cell is simply run again and a rerun of the benchmark fills only what is missing.
 """
+import hashlib
 import json
 import os
 import subprocess
@@ -56,10 +57,17 @@ def without_nulls(tree):
     return tree
 
 
-def recipe_code_key(recipe: str, root: Path) -> str:
-    from corde_rl.utils.source_hash import script_identity
+def recipe_code_key(recipe: str, root: Path, task: str | None = None) -> str:
+    """The code identity of a cell: its recipe and what the recipe imports, with the module of ``task`` (its
+    env, success check and demonstrator: imported by name at run time, so not among the recipe's imports)."""
+    from corde_rl.tasks import task_module
+    from corde_rl.utils.source_hash import code_identity, script_identity
 
-    return script_identity(Path(root) / "recipes" / f"{recipe}.py")["source"]
+    key = script_identity(Path(root) / "recipes" / f"{recipe}.py")["source"]
+    module = None if task is None else task_module(task)
+    if module is None:
+        return key
+    return hashlib.sha256(f"{key}\0{code_identity((module,))['source']}".encode()).hexdigest()[:12]
 
 
 def make_cells(methods: dict, seeds, *, common: list[str] = (), fingerprint=None, code=None) -> list[Cell]:

@@ -22,6 +22,7 @@ from torchrl.envs import EnvBase
 from corde_rl.tasks.base import Task
 from corde_rl.tasks.registry import register_task
 
+TASK_NAMES = ("reach",)  # the tasks this module registers (corde_rl.tasks.registry)
 GOALS = np.array([[-0.3, 0.4], [0.3, 0.4]])  # mode 0: left, mode 1: right
 COMMIT_X = 0.1  # |x| at which the disc has committed to a side (its mode)
 PHASE_Y = 0.2  # phase 0 while y <= PHASE_Y, 1 after

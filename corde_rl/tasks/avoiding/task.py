@@ -9,6 +9,8 @@ from corde_envs.avoiding.model import avoiding_xml
 from corde_rl.tasks.base import Task
 from corde_rl.tasks.registry import register_task
 
+TASK_NAMES = ("avoiding",)  # the tasks this module registers (corde_rl.tasks.registry)
+
 Y = 3  # observation = (previous desired xy, end-effector xy): the end effector's y
 
 

@@ -8,6 +8,8 @@ from corde_rl.tasks.base import Task
 from corde_rl.tasks.metaworld.env import MW_ACTION_DIM, MW_OBS_DIM, MetaWorldEnv
 from corde_rl.tasks.registry import register_task
 
+TASK_NAMES = ("mt10", "mt1")  # the tasks this module registers (corde_rl.tasks.registry)
+
 MT10_NAMES = ("reach-v3", "push-v3", "pick-place-v3", "door-open-v3", "drawer-open-v3", "drawer-close-v3",
               "button-press-topdown-v3", "peg-insert-side-v3", "window-open-v3", "window-close-v3")
 DEMO_DEFAULTS = {"noise": 0.1, "speed": [0.7, 1.0], "pause_prob": 0.02, "pause_max": 5}

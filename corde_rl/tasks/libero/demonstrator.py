@@ -1,0 +1,207 @@
+"""Scripted LIBERO demonstrations from privileged state: each goal predicate becomes a primitive, each
+primitive a sequence of stages driven by proportional OSC_POSE control toward targets read from the
+simulator (object and region poses). Human-like variation per episode: speed, hover height, approach
+offsets and short hesitations. The stage index is kept as the step's ``phase`` (analysis only).
+
+Primitives so far: pick-and-place (``On`` / ``In`` an object or region), which covers LIBERO-Object and
+LIBERO-Spatial. A goal with another predicate (``Open``, ``Close``, ``Turnon``, pushing) has no primitive
+yet and raises ``NoDemonstrator`` naming it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from corde_rl.tasks.base import NoDemonstrator
+
+POS_SCALE = 0.05  # metres per unit of OSC_POSE position action (robosuite's default output_max)
+ROT_SCALE = 0.5   # radians per unit of rotation action
+STAGE_LIMIT = 80  # steps before a stage gives up on its target and moves on
+PICK_PLACE_STAGES = ("approach", "descend", "grasp", "lift", "carry", "lower", "release", "retreat")
+DEMO_DEFAULTS = {"speed": [0.7, 1.0], "hover": [0.06, 0.10], "offset": 0.006, "pause_prob": 0.01, "pause_max": 4}
+
+
+@dataclass
+class Style:
+    """One episode's manner: gain on the proportional step, hover height, grasp offset, hesitations."""
+
+    gain: float
+    hover: float
+    offset: np.ndarray
+    pause_prob: float
+    pause_max: int
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator, cfg: dict) -> "Style":
+        lo, hi = cfg["speed"]
+        return cls(gain=float(rng.uniform(lo, hi)) * 2.0, hover=float(rng.uniform(*cfg["hover"])),
+                   offset=rng.uniform(-1, 1, 3) * np.array([cfg["offset"], cfg["offset"], 0.0]),
+                   pause_prob=float(cfg["pause_prob"]), pause_max=int(cfg["pause_max"]))
+
+
+def primitives(goal) -> list[tuple[str, tuple[str, ...]]]:
+    """The goal's predicates as (primitive, arguments), in the BDDL's order."""
+    out = []
+    for pred in goal:
+        name = pred[0].lower()
+        if name in ("on", "in") and len(pred) == 3:
+            out.append(("pick_place", tuple(pred[1:])))
+        else:
+            raise NoDemonstrator(f"no scripted primitive for the goal predicate {pred} yet")
+    return out
+
+
+def towards(eef: np.ndarray, target: np.ndarray, gain: float) -> np.ndarray:
+    return np.clip((target - eef) / POS_SCALE * gain, -1.0, 1.0)
+
+
+def hold_orientation(current_xyzw: np.ndarray, wanted_xyzw: np.ndarray) -> np.ndarray:
+    import robosuite.utils.transform_utils as T
+
+    error = T.quat_multiply(wanted_xyzw, T.quat_inverse(current_xyzw))
+    return np.clip(T.quat2axisangle(error) / ROT_SCALE, -1.0, 1.0)
+
+
+class PickPlace:
+    """Hover over the object, descend to grasp below its top, close, lift clear of the destination, carry,
+    lower and release."""
+
+    stages = PICK_PLACE_STAGES
+
+    def __init__(self, scene, obj: str, destination: str, style: Style):
+        self.scene, self.obj, self.dest, self.style = scene, obj, destination, style
+        self.body = scene.inner.get_object(obj)
+        self.stage, self.timer, self.lift_z, self.in_stage, self.last_eef = 0, 0, None, 0, None
+
+    def done(self) -> bool:
+        return self.stage >= len(self.stages)
+
+    def act(self, eef: np.ndarray) -> tuple[np.ndarray, float]:
+        """(position action [3], gripper) for this step; advances the stage when its target is reached."""
+        s = self.style
+        obj, _ = self.scene.entity_pose(self.obj)
+        dest, _ = self.scene.entity_pose(self.dest)
+        top = obj[2] + float(self.body.top_offset[2])
+        name = self.stages[self.stage]
+        grip, reached = -1.0, False
+        if name == "approach":
+            target = np.array([obj[0], obj[1], top + s.hover]) + s.offset
+            reached = np.linalg.norm(target - eef) < 0.01
+        elif name == "descend":
+            target = np.array([obj[0], obj[1], max(top - 0.03, obj[2] + 0.01)]) + s.offset
+            reached = np.linalg.norm(target - eef) < 0.008
+            self.timer = 0
+        elif name == "grasp":
+            target, grip = eef, 1.0
+            self.timer += 1
+            reached = self.timer > 8
+        elif name == "lift":
+            target, grip = np.array([eef[0], eef[1], self.lift_z]), 1.0
+            reached = abs(target[2] - eef[2]) < 0.02
+        elif name == "carry":
+            target, grip = np.array([dest[0], dest[1], self.lift_z]), 1.0
+            reached = np.linalg.norm(target[:2] - eef[:2]) < 0.01
+        elif name == "lower":
+            target, grip = np.array([dest[0], dest[1], dest[2] + 0.12]), 1.0
+            reached = abs(target[2] - eef[2]) < 0.01
+            self.timer = 0
+        elif name == "release":
+            target = eef
+            self.timer += 1
+            reached = self.timer > 6
+        else:  # retreat
+            target = np.array([eef[0], eef[1], self.lift_z])
+            reached = abs(target[2] - eef[2]) < 0.02
+        self.in_stage += 1
+        moved = np.linalg.norm(eef - self.last_eef) if self.last_eef is not None else np.inf
+        self.last_eef = eef.copy()
+        stalled = name in ("descend", "lower") and self.in_stage > 5 and moved < 5e-4  # blocked by contact
+        if reached or stalled or self.in_stage > STAGE_LIMIT:
+            if name == "grasp":
+                self.lift_z = max(eef[2] + 0.1, dest[2] + 0.2)
+            self.stage, self.timer, self.in_stage = self.stage + 1, 0, 0
+        return towards(eef, target, s.gain), grip
+
+
+def run_episode(scene, rng: np.random.Generator, *, max_steps: int, cfg: dict) -> dict:
+    """One scripted episode from the scene's current start: the policy's features [T, F], actions [T, 7],
+    the stage index [T] (phase) and whether LIBERO's check passed."""
+    style = Style.draw(rng, cfg)
+    plan = [PickPlace(scene, *args, style) for _, args in primitives(scene.spec.goal)]
+    wanted = scene.robot_state()[3:7].copy()  # keep the start's (downward) orientation
+    features, actions, phases = [], [], []
+    offset, pause = 0, 0
+    for _ in range(max_steps):
+        while plan and plan[0].done():
+            offset += len(plan.pop(0).stages)
+        if not plan:
+            break
+        state = scene.robot_state()
+        if pause == 0 and rng.random() < style.pause_prob:
+            pause = int(rng.integers(1, style.pause_max + 1))
+        action = np.zeros(7)
+        primitive = plan[0]
+        if pause > 0:
+            pause -= 1
+            action[6] = 1.0 if primitive.stages[primitive.stage] in ("grasp", "lift", "carry", "lower") else -1.0
+        else:
+            action[:3], action[6] = primitive.act(state[:3])
+        action[3:6] = hold_orientation(state[3:7], wanted)
+        features.append(scene.features())
+        actions.append(action)
+        phases.append(offset + min(primitive.stage, len(primitive.stages) - 1))
+        scene.step(action)
+        if scene.success():
+            break
+    return {"features": np.array(features), "action": np.array(actions, dtype=np.float32),
+            "phase": np.array(phases, dtype=np.int64), "success": scene.success(), "steps": len(actions)}
+
+
+def start_seed(seed: int, task: int, attempt: int) -> int:
+    """numpy's seed for a demonstration's start (split word 1: never an evaluation row's, corde_rl.tasks.libero.env)."""
+    return int(np.random.SeedSequence([seed, 1, task, attempt, 7]).generate_state(1)[0])
+
+
+def demonstrations(suite: str, *, per_task: list[int], seed: int, max_steps: int, cfg: dict, entity_slots: int,
+                   joint_slots: int, progress=None, max_tries: int = 4) -> tuple[list[dict], dict]:
+    """``per_task[t]`` successful scripted episodes of each task t of ``suite``, each from a start its placement
+    sampler drew that is none of LIBERO's 50 evaluation starts: (demos, per-task success before filtering)."""
+    from corde_rl.tasks.libero.scene import Scene
+    from corde_rl.tasks.libero.suites import suite_tasks
+
+    specs = suite_tasks(suite)
+    one_hot = np.eye(len(specs), dtype=np.float32)
+    demos, stats = [], {"demo_success_before_filter": {}, "demo_episodes_tried": {}, "demo_starts_rejected": {}}
+    for t, spec in enumerate(specs):
+        if per_task[t] == 0:
+            continue
+        scene = Scene(spec, entity_slots=entity_slots, joint_slots=joint_slots)
+        fixed = []
+        for state in spec.init_states():
+            scene.reset_to(state)
+            fixed.append(scene.placement())
+        rng = np.random.default_rng([seed, t, 11])
+        kept, tried, rejected = [], 0, 0
+        while len(kept) < per_task[t]:
+            if tried >= max_tries * per_task[t] and len(kept) < tried / (2 * max_tries):
+                raise RuntimeError(f"libero: the scripted demonstrator solved {len(kept)} of {tried} episodes of "
+                                   f"{suite} task {t} ({spec.name})")
+            scene.reset_sampled(start_seed(seed, t, tried + rejected))
+            if min(np.abs(scene.placement() - f).max() for f in fixed) < 1e-3:
+                rejected += 1  # one of the evaluation's starts: never a demonstration's
+                continue
+            episode = run_episode(scene, rng, max_steps=max_steps, cfg=cfg)
+            tried += 1
+            if episode["success"]:
+                obs = np.concatenate([episode["features"], np.repeat(one_hot[t][None], episode["steps"], 0)], 1)
+                kept.append({"observation": obs.astype(np.float32), "action": episode["action"],
+                             "phase": episode["phase"], "task": t})
+                if progress is not None:
+                    progress.update(1)
+        scene.close()
+        demos += kept
+        stats["demo_success_before_filter"][spec.name] = len(kept) / tried
+        stats["demo_episodes_tried"][spec.name] = tried
+        stats["demo_starts_rejected"][spec.name] = rejected
+    return demos, stats

@@ -1,0 +1,136 @@
+"""A LIBERO suite as one natively batched TorchRL env (headless, state only).
+
+Row i runs task ``i % T`` of the suite's T tasks. On the evaluation split, row i's episode starts from
+LIBERO's fixed initial state ``(i // T + seed) % 50`` of its task, so 500 rows at seed 0 run each of the 50
+states of each task once; on the demonstration split a start is drawn by the task's own placement sampler
+(``Scene.reset_sampled``). The rows of one task share one simulator (``Scene``: snapshots swapped in per
+step). Observation: the scene's features, then the task's one-hot. Success is LIBERO's goal check and ends
+the episode (``terminated``); ``max_steps`` (LIBERO's horizon for the suite) truncates. Action: OSC_POSE,
+7 numbers in [-1, 1] (a delta of at most 5 cm and 0.5 rad per step, then the gripper: -1 open, 1 closed).
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from corde_rl.tasks.libero.scene import POSE_DIM, ROBOT_DIM, Scene
+from corde_rl.tasks.libero.suites import N_INIT_STATES, suite_tasks
+
+ACTION_DIM = 7
+SPLITS = ("eval", "demos")
+
+
+class LiberoEnv(EnvBase):
+    """Writes ``observation`` [N, obs_dim], ``task_id`` [N], ``init_state`` [N] (the fixed state's index; -1
+    for a sampled start), ``success``, ``action_clipped``, ``reward`` (1 at success) and ``done`` /
+    ``terminated`` / ``truncated`` [N, 1]. ``_reset`` resets only its rows."""
+
+    batch_locked = True
+
+    def __init__(self, *, suite: str, num_envs: int = 1, max_steps: int, entity_slots: int, joint_slots: int,
+                 split: str = "eval", device="cpu", seed: int | None = None):
+        super().__init__(batch_size=torch.Size([num_envs]), device=device)
+        if split not in SPLITS:
+            raise ValueError(f"split must be one of {SPLITS}, got '{split}'")
+        self.task_specs = suite_tasks(suite)
+        self.n_tasks, self.max_steps, self.split = len(self.task_specs), int(max_steps), split
+        self.task_id = np.arange(num_envs) % self.n_tasks
+        self.scenes = {int(t): Scene(self.task_specs[t], entity_slots=entity_slots, joint_slots=joint_slots)
+                       for t in sorted(set(self.task_id.tolist()))}
+        self.rows: list[tuple | None] = [None] * num_envs
+        self.steps = np.zeros(num_envs, dtype=np.int64)
+        self.init_index = np.full(num_envs, -1, dtype=np.int64)
+        self.episodes = np.zeros(num_envs, dtype=np.int64)  # episodes each row has started (sampled starts)
+        self.finished = np.zeros(num_envs, dtype=bool)
+        self.clipped_count = 0
+        self.obs_dim = ROBOT_DIM + POSE_DIM * entity_slots + joint_slots + self.n_tasks
+        self._features = np.zeros((num_envs, self.obs_dim - self.n_tasks))
+        self._set_seed(seed)
+        n, dev = (num_envs,), self.device
+        flag = dict(shape=n + (1,), dtype=torch.bool, device=dev)
+        self.observation_spec = Composite(
+            observation=Unbounded(n + (self.obs_dim,), dtype=torch.float32, device=dev),
+            task_id=Unbounded(n, dtype=torch.int64, device=dev), init_state=Unbounded(n, dtype=torch.int64, device=dev),
+            success=Unbounded(**flag), action_clipped=Unbounded(**flag), shape=n, device=dev)
+        self.action_spec = Bounded(-1.0, 1.0, n + (ACTION_DIM,), dtype=torch.float32, device=dev)
+        self.reward_spec = Unbounded(n + (1,), dtype=torch.float32, device=dev)
+        self.done_spec = Composite(done=Unbounded(**flag), terminated=Unbounded(**flag),
+                                   truncated=Unbounded(**flag), shape=n, device=dev)
+
+    def observe(self, features: np.ndarray, task_id) -> np.ndarray:
+        return np.concatenate([features, np.eye(self.n_tasks)[np.asarray(task_id)]], -1).astype(np.float32)
+
+    def _output(self, success, clipped, truncated) -> TensorDict:
+        col = lambda a: torch.as_tensor(a, dtype=torch.bool, device=self.device).unsqueeze(-1)  # noqa: E731
+        return TensorDict({
+            "observation": torch.as_tensor(self.observe(self._features, self.task_id), device=self.device),
+            "task_id": torch.as_tensor(self.task_id, device=self.device),
+            "init_state": torch.as_tensor(self.init_index, device=self.device),
+            "success": col(success), "action_clipped": col(clipped),
+            "reward": torch.as_tensor(success, dtype=torch.float32, device=self.device).unsqueeze(-1),
+            "terminated": col(success), "truncated": col(truncated), "done": col(success | truncated),
+        }, batch_size=self.batch_size, device=self.device)
+
+    def reset_row(self, i: int) -> None:
+        scene = self.scenes[int(self.task_id[i])]
+        if self.split == "eval":
+            k = int((i // self.n_tasks + self.seed_offset + self.episodes[i] * -(-self.batch_size[0] // self.n_tasks))
+                    % N_INIT_STATES)
+            scene.reset_to(self.task_specs[self.task_id[i]].init_states()[k], seed=self.row_seed(i))
+            self.init_index[i] = k
+        else:
+            scene.reset_sampled(self.row_seed(i))
+            self.init_index[i] = -1
+        self.episodes[i] += 1
+        self.rows[i], self.steps[i], self.finished[i] = scene.snapshot(), 0, False
+        self._features[i] = scene.features()
+
+    def row_seed(self, i: int) -> int:
+        """numpy's seed for row i's next start: (seed, split, row, episode), disjoint between the splits."""
+        words = [self.base_seed, SPLITS.index(self.split), i, int(self.episodes[i])]
+        return int(np.random.SeedSequence(words).generate_state(1)[0])
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        rows = np.arange(self.batch_size[0])
+        if tensordict is not None and "_reset" in tensordict.keys():
+            rows = np.nonzero(tensordict.get("_reset").reshape(-1).cpu().numpy())[0]
+        for i in rows:
+            self.reset_row(int(i))
+        false = np.zeros(self.batch_size[0], dtype=bool)
+        return self._output(false, false, false).exclude("reward")
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = tensordict.get("action").detach().cpu().numpy().astype(np.float64).reshape(-1, ACTION_DIM)
+        if not np.isfinite(action).all():
+            raise ValueError("libero: the action has non-finite entries")
+        applied = np.clip(action, -1.0, 1.0)
+        clipped = (applied != action).any(1)
+        self.clipped_count += int(clipped.sum())
+        success = np.zeros(self.batch_size[0], dtype=bool)
+        for i in range(self.batch_size[0]):
+            if self.finished[i]:
+                continue  # an ended row the collector has not reset yet keeps its last output
+            scene = self.scenes[int(self.task_id[i])]
+            scene.restore(self.rows[i])
+            scene.step(applied[i])
+            success[i] = scene.success()
+            self.rows[i], self._features[i] = scene.snapshot(), scene.features()
+        self.steps += 1
+        truncated = (self.steps >= self.max_steps) & ~success
+        self.finished |= success | truncated
+        return self._output(success, clipped, truncated)
+
+    def close(self, *, raise_if_closed: bool = True) -> None:
+        for scene in self.scenes.values():
+            scene.close()
+        self.scenes = {}
+        super().close(raise_if_closed=raise_if_closed)
+
+    def _set_seed(self, seed: int | None) -> None:
+        """Restarts every row's sequence of starts (a rerun with the seed gives the same episodes)."""
+        self.base_seed = 0 if seed is None else int(seed)
+        self.episodes[:] = 0
+        self.seed_offset = self.base_seed if self.split == "eval" else 0

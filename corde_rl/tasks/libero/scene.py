@@ -1,0 +1,138 @@
+"""One LIBERO task's simulator (headless, state only) that several env rows share: each row's complete state
+(MuJoCo's integration state, the fixtures' placement, the arm's OSC controller and the gripper) is a
+snapshot swapped in before the row steps, so N episodes of a task need one model in memory, not N."""
+from __future__ import annotations
+
+import contextlib
+import io
+
+import numpy as np
+
+from corde_rl.tasks.libero.suites import TaskSpec, require_libero
+
+ROBOT_DIM = 9  # end-effector position (3), orientation quaternion xyzw (4), finger joints (2)
+POSE_DIM = 7   # a goal entity's position (3) and quaternion xyzw (4)
+
+
+def _plain_state(obj) -> dict:
+    """The numeric attributes of a controller or gripper (what its next step depends on)."""
+    return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in vars(obj).items()
+            if isinstance(v, (np.ndarray, float, int, bool))}
+
+
+class Scene:
+    """``spec``'s scene: ``reset_to`` a fixed initial state or ``reset_sampled`` from the task's own placement
+    sampler, ``step`` an OSC_POSE action (7 numbers in [-1, 1]), ``features`` the observation, ``success`` by
+    LIBERO's own goal check; ``snapshot`` / ``restore`` move a row in and out."""
+
+    def __init__(self, spec: TaskSpec, *, entity_slots: int, joint_slots: int):
+        import mujoco
+
+        require_libero()
+        from libero.libero.envs.env_wrapper import ControlEnv
+
+        self.spec, self.entity_slots, self.joint_slots = spec, entity_slots, joint_slots
+        with contextlib.redirect_stdout(io.StringIO()):
+            self.env = ControlEnv(bddl_file_name=spec.bddl, has_renderer=False, has_offscreen_renderer=False,
+                                  use_camera_obs=False, hard_reset=False, ignore_done=True)
+        self.inner = self.env.env
+        self.model, self.data = self.inner.sim.model._model, self.inner.sim.data._data
+        self.robot = self.inner.robots[0]
+        self._spec_state = mujoco.mjtState.mjSTATE_INTEGRATION
+        self._state_size = mujoco.mj_stateSize(self.model, self._spec_state)
+        self.entities = list(dict.fromkeys(name for pred in spec.goal for name in pred[1:]))
+        self.articulated = [name for name in self.entities if self._joints(name)]
+        if len(self.entities) > entity_slots or len(self.articulated) > joint_slots:
+            raise ValueError(f"LIBERO {spec.suite} task {spec.index} names {len(self.entities)} goal entities and "
+                             f"{len(self.articulated)} articulated ones: more than the suite's {entity_slots} / "
+                             f"{joint_slots} observation slots")
+        self._obs = None
+
+    def _joints(self, name: str) -> list[str]:
+        inner = self.inner
+        if name in inner.object_sites_dict:
+            return list(getattr(inner.object_sites_dict[name], "joints", []) or [])
+        obj = inner.get_object(name)
+        return list(obj.joints) if name in inner.fixtures_dict and obj is not None else []
+
+    # rows in and out
+    def snapshot(self) -> tuple:
+        import mujoco
+
+        state = np.empty(self._state_size)
+        mujoco.mj_getState(self.model, self.data, state, self._spec_state)
+        return (state, self.model.body_pos.copy(), self.model.body_quat.copy(),
+                _plain_state(self.robot.controller), _plain_state(self.robot.gripper), self._obs)
+
+    def restore(self, snap: tuple) -> None:
+        import mujoco
+
+        state, body_pos, body_quat, controller, gripper, obs = snap
+        self.model.body_pos[:], self.model.body_quat[:] = body_pos, body_quat
+        mujoco.mj_setState(self.model, self.data, state, self._spec_state)
+        mujoco.mj_forward(self.model, self.data)
+        for obj, values in ((self.robot.controller, controller), (self.robot.gripper, gripper)):
+            for k, v in values.items():
+                setattr(obj, k, v.copy() if isinstance(v, np.ndarray) else v)
+        self._obs = obs
+
+    # episodes
+    def reset_to(self, init_state: np.ndarray, seed: int = 0) -> None:
+        """LIBERO's way: a soft reset (fixtures placed by the sampler, seeded), then the fixed initial state."""
+        np.random.seed(seed)
+        self.env.reset()
+        self._obs = self.env.set_init_state(np.asarray(init_state, dtype=np.float64))
+
+    def reset_sampled(self, seed: int) -> None:
+        """A start drawn by the task's own placement sampler (``seed``: numpy's global seed, as LIBERO seeds it)."""
+        np.random.seed(seed)
+        self._obs = self.env.reset()
+
+    def step(self, action: np.ndarray) -> None:
+        self._obs, _, _, _ = self.env.step(np.asarray(action, dtype=np.float64))
+
+    def success(self) -> bool:
+        return bool(self.env.check_success())
+
+    def goal_status(self) -> list[bool]:
+        """Each goal predicate's truth now (a multi-stage task's progress)."""
+        return [bool(self.inner._eval_predicate(list(pred))) for pred in self.spec.goal]
+
+    # what the policy and the demonstrator read
+    def entity_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(position, quaternion xyzw) of a goal object (its body) or region (its site)."""
+        import robosuite.utils.transform_utils as T
+
+        inner = self.inner
+        if name in inner.object_sites_dict:
+            pos = np.array(inner.sim.data.get_site_xpos(name))
+            quat = T.mat2quat(np.array(inner.sim.data.get_site_xmat(name)).reshape(3, 3))
+        else:
+            body = inner.obj_body_id[name]
+            pos = np.array(self.data.xpos[body])
+            quat = T.convert_quat(np.array(self.data.xquat[body]), to="xyzw")
+        return pos, quat
+
+    def joint_value(self, name: str) -> float:
+        return float(self.data.qpos[self.model.joint(self._joints(name)[0]).qposadr[0]])
+
+    def robot_state(self) -> np.ndarray:
+        o = self._obs
+        return np.concatenate([o["robot0_eef_pos"], o["robot0_eef_quat"], o["robot0_gripper_qpos"]])
+
+    def features(self) -> np.ndarray:
+        """[ROBOT_DIM + POSE_DIM * entity_slots + joint_slots]: the arm, then each goal entity's pose in the
+        goal's order, then the articulated ones' joint values (zeros in unused slots)."""
+        poses = np.zeros((self.entity_slots, POSE_DIM))
+        for i, name in enumerate(self.entities):
+            poses[i] = np.concatenate(self.entity_pose(name))
+        joints = np.zeros(self.joint_slots)
+        joints[:len(self.articulated)] = [self.joint_value(n) for n in self.articulated]
+        return np.concatenate([self.robot_state(), poses.reshape(-1), joints])
+
+    def placement(self) -> np.ndarray:
+        """The movable objects' positions [n, 3] (to tell a sampled start from the fixed ones)."""
+        return np.stack([np.array(self.data.xpos[self.inner.obj_body_id[n]]) for n in self.inner.objects_dict])
+
+    def close(self) -> None:
+        self.env.close()

@@ -22,7 +22,7 @@ PICK_PLACE_STAGES = ("approach", "descend", "grasp", "lift", "carry", "lower", "
 DEMO_DEFAULTS = {"speed": [0.7, 1.0], "hover": [0.06, 0.10], "offset": 0.006, "pause_prob": 0.01, "pause_max": 4}
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Style:
     """One episode's manner: gain on the proportional step, hover height, grasp offset, hesitations."""
 

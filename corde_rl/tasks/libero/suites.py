@@ -30,7 +30,7 @@ def require_libero():
     return libero.libero
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TaskSpec:
     """One LIBERO task: its name, instruction, BDDL file and goal (the BDDL's conjunction of predicates)."""
 

@@ -1,0 +1,47 @@
+"""The LIBERO demonstrator's success per task by LIBERO's own check, before any filtering: episodes from starts the
+task's placement sampler draws (as demonstrations do), each with its own manner.
+
+    python scripts/libero_demos.py libero_object --episodes 4
+"""
+import argparse
+import time
+
+import numpy as np
+
+from corde_rl.tasks.libero import ENTITY_SLOTS, JOINT_SLOTS
+from corde_rl.tasks.libero.demonstrator import DEMO_DEFAULTS, PICK_PLACE_STAGES, run_episode, start_seed
+from corde_rl.tasks.libero.scene import Scene
+from corde_rl.tasks.libero.suites import HORIZONS, suite_tasks
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("suite", choices=sorted(HORIZONS))
+    parser.add_argument("--episodes", type=int, default=4)
+    parser.add_argument("--tasks", type=int, nargs="*", help="task indices (default: all ten)")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    total, start = [], time.perf_counter()
+    for spec in suite_tasks(args.suite):
+        if args.tasks and spec.index not in args.tasks:
+            continue
+        scene = Scene(spec, entity_slots=ENTITY_SLOTS[args.suite], joint_slots=JOINT_SLOTS[args.suite])
+        wins, lengths, stuck = 0, [], []
+        for k in range(args.episodes):
+            scene.reset_sampled(start_seed(args.seed, spec.index, k))
+            rng = np.random.default_rng([args.seed, spec.index, k])
+            episode = run_episode(scene, rng, max_steps=HORIZONS[args.suite], cfg=DEMO_DEFAULTS)
+            wins += episode["success"]
+            lengths.append(episode["steps"])
+            if not episode["success"]:
+                stuck.append(PICK_PLACE_STAGES[int(episode["phase"][-1]) % len(PICK_PLACE_STAGES)])
+        scene.close()
+        total.append(wins / args.episodes)
+        print(f"{args.suite} task {spec.index} {spec.name}: {wins}/{args.episodes} "
+              f"(steps {lengths}; failures ended in {stuck or '-'})", flush=True)
+    print(f"{args.suite}: mean success {np.mean(total):.3f} over {len(total)} tasks x {args.episodes} episodes "
+          f"({time.perf_counter() - start:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()

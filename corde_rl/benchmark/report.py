@@ -202,22 +202,30 @@ def step_cost_section(latency: dict) -> list[str]:
 
 
 def code_note(results: dict) -> list[str]:
-    """Lines that say, above a table, which code built its cells: one commit, or a warning naming each
-    version and the cells reused from other code (reuse_stale); [] when no cell records its code."""
-    sources = {}
+    """Lines that say, above a table, which code built its cells: per recipe its code hash (the identity that
+    decides reuse), the commits the cells ran at (provenance), and a warning where one recipe's cells come
+    from more than one version of its code or were reused from other code (reuse_stale); [] when no cell
+    records its code."""
+    by_recipe, commits = {}, set()
     for cell, m in results.items():
         code = m.get("code") or {}
+        if not code:
+            continue
+        by_recipe.setdefault(cell.recipe, {}).setdefault(code.get("source", "?"), []).append(f"{cell.method}/{cell.seed}")
         git = code.get("git") or {}
-        version = f"{code.get('source', '?')} (commit {str(git.get('commit', '?'))[:10]}{', dirty' if git.get('dirty') else ''})"
-        if code:
-            sources.setdefault(version, []).append(f"{cell.method}/{cell.seed}")
+        if git.get("commit"):
+            commits.add(str(git["commit"])[:10] + (" (dirty)" if git.get("dirty") else ""))
     stale = sorted(f"{c.method}/{c.seed}" for c, m in results.items() if m.get("stale_cell") or m.get("stale_artefacts"))
+    mixed = {recipe: versions for recipe, versions in by_recipe.items() if len(versions) > 1}
     lines = []
-    if len(sources) == 1:
-        lines.append(f"Every cell below was built by code {next(iter(sources))}.")
-    elif len(sources) > 1:
-        lines.append(f"**Warning: the cells below come from {len(sources)} versions of the code**: "
-                     + "; ".join(f"{v}: {', '.join(sorted(c))}" for v, c in sorted(sources.items())) + ".")
+    if by_recipe and not mixed:
+        codes = "; ".join(f"{recipe} {next(iter(v))}" for recipe, v in sorted(by_recipe.items()))
+        lines.append(f"Every cell below was built by one version of its recipe's code ({codes}), run at "
+                     f"commit{'s' if len(commits) > 1 else ''} {', '.join(sorted(commits)) or '?'}.")
+    elif mixed:
+        lines.append("**Warning: cells below come from different versions of their recipe's code**: " + "; ".join(
+            f"{recipe} {v}: {', '.join(sorted(c))}" for recipe, versions in sorted(mixed.items())
+            for v, c in sorted(versions.items())) + ".")
     if stale:
         lines.append(f"**Reused from other code (reuse_stale), not rebuilt: {', '.join(stale)}.**")
     return lines + ([""] if lines else [])

@@ -69,15 +69,26 @@ def test_a_damaged_cell_is_named_set_aside_and_run_again(tmp_path, capsys):
 
 
 def test_the_report_says_which_code_built_its_cells():
+    """A recipe's code hash decides; commits are provenance (a dirty commit whose edits lie outside the
+    recipe's code changes nothing), and recipes naturally differ from each other."""
     from corde_rl.benchmark.report import code_note
 
-    a, b = make_cells(METHODS, [0, 1])[:2]
-    same = {a: {"code": {"source": "s1", "git": {"commit": "abc"}}}, b: {"code": {"source": "s1", "git": {"commit": "abc"}}}}
-    assert code_note(same)[0].startswith("Every cell below was built by code s1 (commit abc")
-    mixed = {a: same[a], b: {"code": {"source": "s2", "git": {"commit": "def", "dirty": True}}, "stale_cell": "x"}}
+    cells = make_cells(METHODS, [0, 1])
+    a, b = [c for c in cells if c.seed == 0][0], [c for c in cells if c.seed == 1][0]
+    assert a.recipe == b.recipe
+    same = {a: {"code": {"source": "s1", "git": {"commit": "abc"}}},
+            b: {"code": {"source": "s1", "git": {"commit": "def", "dirty": True}}}}
+    note = code_note(same)[0]
+    assert note.startswith(f"Every cell below was built by one version of its recipe's code ({a.recipe} s1)")
+    assert "commits abc, def (dirty)" in note
+    mixed = {a: same[a], b: {"code": {"source": "s2", "git": {"commit": "def"}}, "stale_cell": "x"}}
     note = " ".join(code_note(mixed))
-    assert "Warning: the cells below come from 2 versions" in note and "s2 (commit def, dirty)" in note
-    assert "Reused from other code (reuse_stale), not rebuilt: corde/0" in note
+    assert "Warning: cells below come from different versions of their recipe's code" in note
+    assert f"{a.recipe} s1: {a.method}/0" in note and f"{b.recipe} s2: {b.method}/1" in note
+    assert f"Reused from other code (reuse_stale), not rebuilt: {b.method}/1" in note
+    other = [c for c in cells if c.recipe != a.recipe]
+    if other:  # two recipes, each one version: no warning
+        assert code_note({a: same[a], other[0]: {"code": {"source": "t9"}}})[0].startswith("Every cell")
 
 
 def test_a_verdict_says_beats_only_beyond_both_spreads():

@@ -91,7 +91,6 @@ class PickPlace:
         elif name == "descend":
             target = np.array([obj[0], obj[1], max(top - 0.03, obj[2] + 0.01)]) + s.offset
             reached = np.linalg.norm(target - eef) < 0.008
-            self.timer = 0
         elif name == "grasp":
             target, grip = eef, 1.0
             self.timer += 1
@@ -105,7 +104,6 @@ class PickPlace:
         elif name == "lower":
             target, grip = np.array([dest[0], dest[1], dest[2] + 0.12]), 1.0
             reached = abs(target[2] - eef[2]) < 0.01
-            self.timer = 0
         elif name == "release":
             target = eef
             self.timer += 1

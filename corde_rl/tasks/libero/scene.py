@@ -38,6 +38,7 @@ class Scene:
         self.inner = self.env.env
         self.model, self.data = self.inner.sim.model._model, self.inner.sim.data._data
         self.robot = self.inner.robots[0]
+        self._mujoco = mujoco
         self._spec_state = mujoco.mjtState.mjSTATE_INTEGRATION
         self._state_size = mujoco.mj_stateSize(self.model, self._spec_state)
         self.entities = list(dict.fromkeys(name for pred in spec.goal for name in pred[1:]))
@@ -57,16 +58,13 @@ class Scene:
 
     # rows in and out
     def snapshot(self) -> tuple:
-        import mujoco
-
         state = np.empty(self._state_size)
-        mujoco.mj_getState(self.model, self.data, state, self._spec_state)
+        self._mujoco.mj_getState(self.model, self.data, state, self._spec_state)
         return (state, self.model.body_pos.copy(), self.model.body_quat.copy(),
                 _plain_state(self.robot.controller), _plain_state(self.robot.gripper), self._obs)
 
     def restore(self, snap: tuple) -> None:
-        import mujoco
-
+        mujoco = self._mujoco
         state, body_pos, body_quat, controller, gripper, obs = snap
         self.model.body_pos[:], self.model.body_quat[:] = body_pos, body_quat
         mujoco.mj_setState(self.model, self.data, state, self._spec_state)

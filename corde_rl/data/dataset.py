@@ -3,7 +3,8 @@
 Keys: ``observation`` [T, obs_dim], ``action`` [T, act_dim], ``episode`` [T] (episodes are
 contiguous blocks), ``step`` [T] (index inside its episode), and ``("meta", ...)``: the
 demonstrator's labels (``mode``, ``phase``, ``task``), kept for analysis (and ``task`` for balanced sampling) only. Training code must
-drop ``meta`` (``training_view``).
+drop ``meta`` (``training_view``). ``sim_state`` [T, S] (optional, float64): the simulator's flattened state
+before each step, NaN-padded where episodes' scenes differ in size, for export and replay only.
 """
 from pathlib import Path
 
@@ -12,6 +13,7 @@ import torch
 from tensordict import TensorDict
 
 REQUIRED_KEYS = ("observation", "action", "episode", "step")
+ANALYSIS_KEYS = ("meta", "sim_state")  # never reach training
 
 
 def demos_to_tensordict(demos: list[dict]) -> TensorDict:
@@ -35,6 +37,11 @@ def demos_to_tensordict(demos: list[dict]) -> TensorDict:
     }, batch_size=[int(lengths.sum())])
     if meta:
         td.set("meta", TensorDict(meta, batch_size=td.batch_size))
+    if all("sim_state" in d for d in demos):
+        width = max(np.shape(d["sim_state"])[1] for d in demos)
+        td.set("sim_state", torch.as_tensor(np.concatenate([
+            np.pad(np.asarray(d["sim_state"], dtype=np.float64), ((0, 0), (0, width - np.shape(d["sim_state"])[1])),
+                   constant_values=np.nan) for d in demos])))
     return td
 
 
@@ -89,5 +96,5 @@ def validate_dataset(td: TensorDict, obs_dim: int | None = None, action_dim: int
 
 
 def training_view(td: TensorDict) -> TensorDict:
-    """The dataset without the demonstrator's labels."""
-    return td.exclude("meta")
+    """The dataset without the demonstrator's labels and simulator states."""
+    return td.exclude(*ANALYSIS_KEYS)

@@ -12,6 +12,7 @@ from torchrl.data import LazyMemmapStorage, TensorDictReplayBuffer
 from torchrl.data.replay_buffers.samplers import Sampler
 from torchrl.envs import Transform
 
+from corde_rl.data.dataset import training_view
 from corde_rl.utils.distributed import randint_rows, shard_rows
 
 
@@ -111,11 +112,11 @@ def balanced_weights(groups: torch.Tensor, group_weights: dict[int, float] | Non
 def make_replay_buffer(dataset: TensorDictBase, *, n_obs_steps: int, horizon: int, batch_size: int,
                        scratch_dir: str | None = None, generator=None, balance_key=("meta", "task"),
                        group_weights: dict[int, float] | None = None) -> TensorDictReplayBuffer:
-    """Memmap-backed buffer holding ``dataset`` (without its ``meta`` labels). Where the dataset has
+    """Memmap-backed buffer holding ``dataset`` (without its ``meta`` labels and ``sim_state``). Where the dataset has
     ``balance_key`` (multi-task demonstrations: each step's task), windows are drawn with every
     task equally likely, whatever its number of steps, or with the tasks' ``group_weights``
     ({task index: mass}; tasks left out are never drawn)."""
-    data = dataset.exclude("meta")
+    data = training_view(dataset)
     has_groups = balance_key in dataset.keys(True)
     if group_weights is not None and not has_groups:
         raise ValueError(f"group_weights given, but the dataset has no {balance_key} labels to weight by")

@@ -19,7 +19,16 @@ POS_SCALE = 0.05  # metres per unit of OSC_POSE position action (robosuite's def
 ROT_SCALE = 0.5   # radians per unit of rotation action
 STAGE_LIMIT = 80  # steps before a stage gives up on its target and moves on
 PICK_PLACE_STAGES = ("approach", "descend", "grasp", "lift", "carry", "lower", "release", "retreat")
-DEMO_DEFAULTS = {"speed": [0.7, 1.0], "hover": [0.06, 0.10], "offset": 0.006, "pause_prob": 0.01, "pause_max": 4}
+ROUND = 1.15     # closing directions within this factor of the narrowest are equally good (the choice is random)
+GRASP_WIDTH = 0.07  # the widest extent (m) the open fingers (8 cm apart) close across
+# seen from above, around the grasp point: (half length along the finger axis, half width across it, height above
+# the grip site) of the palm and of the fingers; a neighbour inside either footprint, and higher, is hit
+HAND_FOOTPRINTS = ((0.11, 0.04, 0.03), (0.055, 0.015, -0.01))
+CLEARANCE = 0.015   # metres the chosen footprints keep from every neighbour where possible
+RIM_INSET, RIM_DEPTH = 0.008, 0.02  # a rim grasp: in from the outer edge, down from the top (m)
+RELEASE_GAP = 0.015  # the held object's bottom over the destination's top when it is let go (m)
+DEMO_DEFAULTS = {"speed": [0.7, 1.0], "hover": [0.06, 0.10], "offset": 0.006, "pause_prob": 0.01, "pause_max": 4,
+                 "yaw_jitter": 0.1}
 
 
 @dataclass(kw_only=True)
@@ -31,13 +40,16 @@ class Style:
     offset: np.ndarray
     pause_prob: float
     pause_max: int
+    yaw_jitter: float
+    rng: np.random.Generator
 
     @classmethod
     def draw(cls, rng: np.random.Generator, cfg: dict) -> "Style":
         lo, hi = cfg["speed"]
         return cls(gain=float(rng.uniform(lo, hi)) * 2.0, hover=float(rng.uniform(*cfg["hover"])),
                    offset=rng.uniform(-1, 1, 3) * np.array([cfg["offset"], cfg["offset"], 0.0]),
-                   pause_prob=float(cfg["pause_prob"]), pause_max=int(cfg["pause_max"]))
+                   pause_prob=float(cfg["pause_prob"]), pause_max=int(cfg["pause_max"]),
+                   yaw_jitter=float(cfg["yaw_jitter"]), rng=rng)
 
 
 def primitives(goal) -> list[tuple[str, tuple[str, ...]]]:
@@ -56,40 +68,116 @@ def towards(eef: np.ndarray, target: np.ndarray, gain: float) -> np.ndarray:
     return np.clip((target - eef) / POS_SCALE * gain, -1.0, 1.0)
 
 
-def hold_orientation(current_xyzw: np.ndarray, wanted_xyzw: np.ndarray) -> np.ndarray:
+def orientation_error(current_xyzw: np.ndarray, wanted_xyzw: np.ndarray) -> np.ndarray:
+    """The world-frame axis-angle rotation taking the current orientation to the wanted one."""
     import robosuite.utils.transform_utils as T
 
-    error = T.quat_multiply(wanted_xyzw, T.quat_inverse(current_xyzw))
-    return np.clip(T.quat2axisangle(error) / ROT_SCALE, -1.0, 1.0)
+    return T.quat2axisangle(T.quat_multiply(wanted_xyzw, T.quat_inverse(current_xyzw)))
+
+
+def hold_orientation(current_xyzw: np.ndarray, wanted_xyzw: np.ndarray) -> np.ndarray:
+    return np.clip(orientation_error(current_xyzw, wanted_xyzw) / ROT_SCALE, -1.0, 1.0)
+
+
+def yawed(quat_xyzw: np.ndarray, yaw: float) -> np.ndarray:
+    """``quat_xyzw`` turned by ``yaw`` radians about the world's vertical."""
+    import robosuite.utils.transform_utils as T
+
+    return T.quat_multiply(np.array([0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)]), quat_xyzw)
+
+
+@dataclass(frozen=True)
+class Grasp:
+    turn: float          # yaw (radians) from the current finger axis
+    offset: np.ndarray   # grasp point minus the object's position (x, y)
+    height: float        # grip-site height minus the object's position
+
+
+def choose_grasp(points: np.ndarray, obstacles: np.ndarray, *, centre: np.ndarray, finger_axis: float,
+                 rng: np.random.Generator) -> Grasp:
+    """A grasp of an object with hull corners ``points`` [n, 3] at ``centre`` among ``obstacles`` [m, 3] (the
+    other objects' corners). An object the fingers close across is grasped at its centre, across a side it
+    fits; a wider one (a bowl) by its rim, closing across the wall. Of the closing directions, those whose hand
+    footprints keep clear of taller neighbours; narrow sides first; equally good ones drawn at random."""
+    angles = np.linspace(0.0, 2 * np.pi, 72, endpoint=False)
+    along = np.stack([np.cos(angles), np.sin(angles)], 1)  # [K, 2] closing directions
+    across = np.stack([-along[:, 1], along[:, 0]], 1)
+    rel = points[:, :2] - centre[:2]
+    widths = np.ptp(rel @ along.T, axis=0)
+    top, bottom = points[:, 2].max(), points[:, 2].min()
+    if widths.min() <= GRASP_WIDTH:
+        spots = np.zeros((len(angles), 2))
+        height, fits = max(top - 0.03, bottom + 0.01), widths <= GRASP_WIDTH
+    else:  # by the rim, in from its outer edge
+        spots = along * ((rel @ along.T).max(0) - RIM_INSET)[:, None]
+        height, fits, widths = top - RIM_DEPTH, np.ones(len(angles), bool), np.zeros(len(angles))
+    clearance = np.full(len(angles), np.inf)
+    for half_length, half_width, rise in HAND_FOOTPRINTS:
+        high = obstacles[obstacles[:, 2] > height + rise, :2] - centre[:2]
+        if len(high):
+            near = high[:, None, :] - spots[None]  # [m, K, 2]
+            outside = np.maximum(np.abs((near * along).sum(-1)) - half_length,
+                                 np.abs((near * across).sum(-1)) - half_width)
+            clearance = np.minimum(clearance, outside.min(0))
+    clear = fits & (clearance >= CLEARANCE)
+    if not clear.any():  # no clear grasp: the most clearance among those that fit
+        clear = fits & (clearance >= clearance[fits].max())
+    k = int(rng.choice(np.flatnonzero(clear & (widths <= ROUND * widths[clear].min()))))
+    turn = (angles[k] - finger_axis + np.pi / 2) % np.pi - np.pi / 2  # fingers close along a line: modulo pi
+    return Grasp(turn=float(turn), offset=spots[k], height=float(height - centre[2]))
 
 
 class PickPlace:
-    """Hover over the object, descend to grasp below its top, close, lift clear of the destination, carry,
-    lower and release."""
+    """Turn the fingers across the object's narrow side (any yaw for a round one), hover over it, descend to
+    grasp below its top, close, lift clear of the destination, carry, lower and release."""
 
     stages = PICK_PLACE_STAGES
 
     def __init__(self, scene, obj: str, destination: str, style: Style):
         self.scene, self.obj, self.dest, self.style = scene, obj, destination, style
-        self.body = scene.inner.get_object(obj)
         self.stage, self.timer, self.lift_z, self.in_stage, self.last_eef = 0, 0, None, 0, None
+        self.wanted, self.top_z, self.grasp, self.held, self.release_z = None, None, None, None, None
+
+    def orientation(self, current_xyzw: np.ndarray) -> np.ndarray:
+        """The gripper orientation this primitive holds: chosen once, at its first step, from the object's shape
+        and its neighbours."""
+        if self.wanted is None:
+            points = self.scene.entity_points(self.obj)
+            centre = self.scene.entity_pose(self.obj)[0]
+            self.top_z = points[:, 2].max() - centre[2]
+            self.grasp = choose_grasp(points, self.scene.obstacle_points(self.obj), centre=centre + self.style.offset,
+                                      finger_axis=self.scene.finger_axis(), rng=self.style.rng)
+            jitter = self.style.yaw_jitter
+            self.wanted = yawed(current_xyzw, self.grasp.turn + float(self.style.rng.uniform(-jitter, jitter)))
+        return self.wanted
 
     def done(self) -> bool:
         return self.stage >= len(self.stages)
+
+    def release_height(self, eef: np.ndarray, obj: np.ndarray, dest: np.ndarray) -> float:
+        """The grip height at which the held object's bottom is just above the destination (an object's top,
+        a region's site)."""
+        below = eef[2] - self.scene.entity_points(self.obj)[:, 2].min()  # grip site over the object's bottom
+        if self.dest in self.scene.inner.obj_body_id:
+            surface = self.scene.entity_points(self.dest)[:, 2].max()
+            return float(surface + RELEASE_GAP + below)
+        return float(dest[2] + RELEASE_GAP + below)
 
     def act(self, eef: np.ndarray) -> tuple[np.ndarray, float]:
         """(position action [3], gripper) for this step; advances the stage when its target is reached."""
         s = self.style
         obj, _ = self.scene.entity_pose(self.obj)
         dest, _ = self.scene.entity_pose(self.dest)
-        top = obj[2] + float(self.body.top_offset[2])
+        top = obj[2] + self.top_z
+        aligned = np.linalg.norm(orientation_error(self.scene.robot_state()[3:7], self.wanted)) < 0.05
         name = self.stages[self.stage]
         grip, reached = -1.0, False
+        spot = obj + s.offset + np.r_[self.grasp.offset, 0.0]
         if name == "approach":
-            target = np.array([obj[0], obj[1], top + s.hover]) + s.offset
-            reached = np.linalg.norm(target - eef) < 0.01
+            target = np.array([spot[0], spot[1], top + s.hover])
+            reached = np.linalg.norm(target - eef) < 0.01 and aligned
         elif name == "descend":
-            target = np.array([obj[0], obj[1], max(top - 0.03, obj[2] + 0.01)]) + s.offset
+            target = np.array([spot[0], spot[1], obj[2] + self.grasp.height])
             reached = np.linalg.norm(target - eef) < 0.008
         elif name == "grasp":
             target, grip = eef, 1.0
@@ -99,10 +187,10 @@ class PickPlace:
             target, grip = np.array([eef[0], eef[1], self.lift_z]), 1.0
             reached = abs(target[2] - eef[2]) < 0.02
         elif name == "carry":
-            target, grip = np.array([dest[0], dest[1], self.lift_z]), 1.0
+            target, grip = np.array([dest[0] + self.held[0], dest[1] + self.held[1], self.lift_z]), 1.0
             reached = np.linalg.norm(target[:2] - eef[:2]) < 0.01
         elif name == "lower":
-            target, grip = np.array([dest[0], dest[1], dest[2] + 0.12]), 1.0
+            target, grip = np.array([dest[0] + self.held[0], dest[1] + self.held[1], self.release_z]), 1.0
             reached = abs(target[2] - eef[2]) < 0.01
         elif name == "release":
             target = eef
@@ -118,17 +206,18 @@ class PickPlace:
         if reached or stalled or self.in_stage > STAGE_LIMIT:
             if name == "grasp":
                 self.lift_z = max(eef[2] + 0.1, dest[2] + 0.2)
+                self.held, self.release_z = eef[:2] - obj[:2], self.release_height(eef, obj, dest)
             self.stage, self.timer, self.in_stage = self.stage + 1, 0, 0
         return towards(eef, target, s.gain), grip
 
 
 def run_episode(scene, rng: np.random.Generator, *, max_steps: int, cfg: dict) -> dict:
     """One scripted episode from the scene's current start: the policy's features [T, F], actions [T, 7],
-    the stage index [T] (phase) and whether LIBERO's check passed."""
+    the stage index [T] (phase), the simulator's state before each step [T, S] (``sim_state``, LIBERO's
+    ``states``) and whether LIBERO's check passed."""
     style = Style.draw(rng, cfg)
     plan = [PickPlace(scene, *args, style) for _, args in primitives(scene.spec.goal)]
-    wanted = scene.robot_state()[3:7].copy()  # keep the start's (downward) orientation
-    features, actions, phases = [], [], []
+    features, actions, phases, states = [], [], [], []
     offset, pause = 0, 0
     for _ in range(max_steps):
         while plan and plan[0].done():
@@ -140,20 +229,22 @@ def run_episode(scene, rng: np.random.Generator, *, max_steps: int, cfg: dict) -
             pause = int(rng.integers(1, style.pause_max + 1))
         action = np.zeros(7)
         primitive = plan[0]
+        action[3:6] = hold_orientation(state[3:7], primitive.orientation(state[3:7]))
         if pause > 0:
             pause -= 1
             action[6] = 1.0 if primitive.stages[primitive.stage] in ("grasp", "lift", "carry", "lower") else -1.0
         else:
             action[:3], action[6] = primitive.act(state[:3])
-        action[3:6] = hold_orientation(state[3:7], wanted)
         features.append(scene.features())
+        states.append(scene.flat_state())
         actions.append(action)
         phases.append(offset + min(primitive.stage, len(primitive.stages) - 1))
         scene.step(action)
         if scene.success():
             break
     return {"features": np.array(features), "action": np.array(actions, dtype=np.float32),
-            "phase": np.array(phases, dtype=np.int64), "success": scene.success(), "steps": len(actions)}
+            "phase": np.array(phases, dtype=np.int64), "sim_state": np.array(states), "success": scene.success(),
+            "steps": len(actions)}
 
 
 def start_seed(seed: int, task: int, attempt: int) -> int:
@@ -194,7 +285,7 @@ def demonstrations(suite: str, *, per_task: list[int], seed: int, max_steps: int
             if episode["success"]:
                 obs = np.concatenate([episode["features"], np.repeat(one_hot[t][None], episode["steps"], 0)], 1)
                 kept.append({"observation": obs.astype(np.float32), "action": episode["action"],
-                             "phase": episode["phase"], "task": t})
+                             "phase": episode["phase"], "sim_state": episode["sim_state"], "task": t})
                 if progress is not None:
                     progress.update(1)
         scene.close()

@@ -47,7 +47,7 @@ class Scene:
             raise ValueError(f"LIBERO {spec.suite} task {spec.index} names {len(self.entities)} goal entities and "
                              f"{len(self.articulated)} articulated ones: more than the suite's {entity_slots} / "
                              f"{joint_slots} observation slots")
-        self._obs = None
+        self._obs, self._geoms = None, {}
 
     def _joints(self, name: str) -> list[str]:
         inner = self.inner
@@ -86,6 +86,27 @@ class Scene:
         np.random.seed(seed)
         self._obs = self.env.reset()
 
+    def flat_state(self) -> np.ndarray:
+        """MuJoCo's state as LIBERO's datasets record it (time, qpos, qvel): what ``set_flat_state`` takes."""
+        return np.asarray(self.inner.sim.get_state().flatten(), dtype=np.float64)
+
+    def set_flat_state(self, state: np.ndarray) -> None:
+        """Sets a recorded ``flat_state`` (LIBERO's replay of a dataset's ``states``), a clear error for one of
+        another scene."""
+        want = len(self.flat_state())
+        if np.shape(state) != (want,):
+            raise ValueError(f"LIBERO {self.spec.suite} task {self.spec.index} ({self.spec.name}): a state of shape "
+                             f"{list(np.shape(state))}, its scene's is [{want}] (a file of another task or scene?)")
+        self._obs = self.env.set_init_state(np.asarray(state, dtype=np.float64))
+
+    def proprio(self) -> dict[str, np.ndarray]:
+        """The arm's state under LIBERO's dataset keys (``obs/ee_pos`` ...)."""
+        import robosuite.utils.transform_utils as T
+
+        o = self._obs
+        return {"ee_pos": o["robot0_eef_pos"], "ee_ori": T.quat2axisangle(o["robot0_eef_quat"]),
+                "gripper_states": o["robot0_gripper_qpos"], "joint_states": o["robot0_joint_pos"]}
+
     def step(self, action: np.ndarray) -> None:
         self._obs, _, _, _ = self.env.step(np.asarray(action, dtype=np.float64))
 
@@ -110,6 +131,33 @@ class Scene:
             pos = np.array(self.data.xpos[body])
             quat = T.convert_quat(np.array(self.data.xquat[body]), to="xyzw")
         return pos, quat
+
+    def entity_points(self, name: str) -> np.ndarray:
+        """World corners [n, 3] of the boxes bounding an object's collision geoms (its extent and shape)."""
+        if name not in self._geoms:
+            m, root = self.model, self.inner.obj_body_id[name]
+
+            def under_root(body: int) -> bool:
+                while body not in (0, root):
+                    body = m.body_parentid[body]
+                return body == root
+
+            self._geoms[name] = [g for g in range(m.ngeom) if under_root(m.geom_bodyid[g])
+                                 and (m.geom_contype[g] or m.geom_conaffinity[g])]
+        corners = np.stack(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T  # [8, 3]
+        m, d = self.model, self.data
+        return np.concatenate([d.geom_xpos[g] + (m.geom_aabb[g][:3] + corners * m.geom_aabb[g][3:])
+                               @ d.geom_xmat[g].reshape(3, 3).T for g in self._geoms[name]])
+
+    def obstacle_points(self, name: str) -> np.ndarray:
+        """``entity_points`` of every object and fixture but ``name`` (what a hand reaching for it may hit)."""
+        others = [n for n in self.inner.obj_body_id if n != name]
+        return np.concatenate([self.entity_points(n) for n in others]) if others else np.zeros((0, 3))
+
+    def finger_axis(self) -> float:
+        """The horizontal angle (radians) along which the gripper's fingers close."""
+        left, right = (self.data.xpos[self.model.body(f"gripper0_{side}finger").id] for side in ("left", "right"))
+        return float(np.arctan2(*(left - right)[1::-1]))
 
     def joint_value(self, name: str) -> float:
         return float(self.data.qpos[self.model.joint(self._joints(name)[0]).qposadr[0]])

@@ -119,3 +119,62 @@ def test_scripted_pick_and_place_succeeds(scene):
         assert episode["features"].shape == (episode["steps"], 9 + 14) and np.isfinite(episode["features"]).all()
         assert (np.diff(episode["phase"]) >= 0).all()  # stages only advance
     assert wins == 2
+
+
+def test_libero_hdf5_layout_round_trip(scene, tmp_path):
+    """Scripted demos -> LIBERO's files (data/demo_i/actions, states, obs/*) -> demos whose observations are
+    rebuilt from the recorded states: the same observations, actions and task."""
+    import h5py
+
+    from corde_rl.data.dataset import demos_to_tensordict
+    from corde_rl.tasks.libero.hdf5 import read_libero_hdf5, write_libero_hdf5
+
+    demos = []
+    for k in range(2):
+        scene.reset_sampled(3000 + k)
+        ep = run_episode(scene, np.random.default_rng(k), max_steps=30, cfg=DEMO_DEFAULTS)
+        obs = np.concatenate([ep["features"], np.repeat(np.eye(10)[[0]], ep["steps"], 0)], 1).astype(np.float32)
+        demos.append({"observation": obs, "action": ep["action"], "phase": ep["phase"], "sim_state": ep["sim_state"],
+                      "task": 0})
+    dataset = demos_to_tensordict(demos)
+    (path,) = write_libero_hdf5(dataset, tmp_path / "libero_object", "libero_object")
+    assert path.name == suite_tasks("libero_object")[0].name + "_demo.hdf5"
+    with h5py.File(path) as f:
+        demo = f["data/demo_1"]
+        assert demo["states"].shape == demos[1]["sim_state"].shape and demo["actions"].shape == (30, 7)
+        assert {"ee_pos", "ee_ori", "ee_states", "gripper_states", "joint_states"} <= set(demo["obs"])
+        assert "alphabet soup" in f["data"].attrs["problem_info"] and demo["robot_states"].shape == (30, 9)
+    back = read_libero_hdf5(path.parent, "libero_object")  # a folder of the suite's files
+    assert [d["task"] for d in back] == [0, 0]
+    for mine, theirs in zip(demos, back):
+        assert np.abs(mine["observation"][0] - theirs["observation"][0]).max() < 1e-6  # the start: exact
+        # later steps: live positions are computed before a step's last integration, rebuilt ones after it
+        assert np.abs(mine["observation"] - theirs["observation"]).max() < 5e-3
+        assert np.array_equal(mine["action"], theirs["action"])
+    # a file of another scene (a state of the wrong size) and one without states: named, not misread
+    with h5py.File(path, "a") as f:
+        states = f["data/demo_0/states"][()]
+        del f["data/demo_0/states"]
+        f["data/demo_0/states"] = states[:, :-3]
+    with pytest.raises(ValueError, match=r"demo_0: .*a state of shape \[\d+\]"):
+        read_libero_hdf5(path, "libero_object")
+    with h5py.File(path, "a") as f:
+        del f["data/demo_0/states"]
+    with pytest.raises(ValueError, match=r"demo_0 lacks \['states'\]"):
+        read_libero_hdf5(path, "libero_object")
+    with pytest.raises(ValueError, match="holds none of libero_spatial's tasks"):
+        read_libero_hdf5(path, "libero_spatial")
+
+
+def test_objects_on_a_fixture_region_start_where_the_fixed_starts_put_them():
+    """LIBERO's sampler misplaces the bowl "on the stove" by the stove's position; sampled starts put it on the
+    stove's cook region, within the sampler's range of where the fixed starts have it."""
+    spec = suite_tasks("libero_spatial")[7]
+    scene = Scene(spec, entity_slots=ENTITY_SLOTS["libero_spatial"], joint_slots=JOINT_SLOTS["libero_spatial"])
+    scene.reset_to(spec.init_states()[0])
+    fixed = scene.entity_pose("akita_black_bowl_1")[0]
+    for seed in range(2):
+        scene.reset_sampled(seed)
+        sampled = scene.entity_pose("akita_black_bowl_1")[0]
+        assert np.abs(sampled[:2] - fixed[:2]).max() < 0.08 and abs(sampled[2] - fixed[2]) < 1e-6
+    scene.close()

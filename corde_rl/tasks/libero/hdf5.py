@@ -7,6 +7,8 @@ flattened state before each step), ``robot_states``, ``rewards``, ``dones`` and 
 Reading keeps only ``actions`` and ``states``: each step's observation is rebuilt by setting its recorded
 state in the task's own scene, so LIBERO's human datasets (whose observations are images and the arm) train
 a state-based policy through ``data.hdf5=FILE_OR_FOLDER``. The task is found from the file's instruction.
+Rebuilt observations differ from those an episode records live by up to about 3e-3 (robosuite's step leaves
+body positions as computed before its last physics substep's integration; a set state is fully forwarded).
 """
 from __future__ import annotations
 

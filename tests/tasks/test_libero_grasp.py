@@ -1,0 +1,48 @@
+"""The LIBERO demonstrator's grasp choice on constructed shapes (no simulator)."""
+import numpy as np
+
+from corde_rl.tasks.libero.demonstrator import GRASP_WIDTH, RIM_INSET, choose_grasp
+from corde_rl.tasks.libero.scene import box_points
+
+
+def box(centre, half):
+    """Points over an axis-aligned box (as ``Scene.entity_points`` gives them)."""
+    return np.asarray(centre) + box_points(np.asarray(half, dtype=float))
+
+
+def closing_angle(grasp, finger_axis):
+    return (finger_axis + grasp.turn) % np.pi
+
+
+def test_a_long_box_is_grasped_across_its_narrow_side_from_any_finger_axis():
+    cheese = box([0, 0, 0.01], [0.045, 0.02, 0.01])  # 9 cm along x, 4 cm along y
+    for finger_axis in (0.0, 0.3, np.pi / 2, -1.2):
+        g = choose_grasp(cheese, np.zeros((0, 3)), centre=np.zeros(3), finger_axis=finger_axis,
+                         rng=np.random.default_rng(0))
+        assert abs(np.sin(closing_angle(g, finger_axis))) > 0.99  # closes along y
+        assert -np.pi / 2 <= g.turn < np.pi / 2 and np.allclose(g.offset, 0)
+        assert np.isclose(g.height, 0.01)  # 3 cm below a 2 cm top would hit the table: 1 cm above the bottom
+
+
+def test_a_tall_neighbour_turns_the_hand_away_and_a_round_object_allows_many_yaws():
+    can = box([0, 0, 0.04], [0.025, 0.025, 0.04])  # fits the fingers either way
+    yaws = {round(closing_angle(choose_grasp(can, np.zeros((0, 3)), centre=np.zeros(3), finger_axis=0.0,
+                                             rng=np.random.default_rng(s)), 0.0), 3) for s in range(20)}
+    assert len(yaws) > 3  # equally good yaws drawn at random
+    neighbour = box([0, 0.09, 0.06], [0.02, 0.02, 0.06])  # a tall bottle 9 cm away along +y
+    for s in range(10):
+        g = choose_grasp(can, neighbour, centre=np.zeros(3), finger_axis=0.0, rng=np.random.default_rng(s))
+        assert abs(np.cos(closing_angle(g, 0.0) - np.pi / 2)) < 0.5  # the palm's long axis points away from it
+
+
+def test_a_wide_bowl_is_grasped_by_its_rim_away_from_a_neighbour():
+    angles = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    ring = np.concatenate([box([0.05 * np.cos(a), 0.05 * np.sin(a), 0.025], [0.004, 0.004, 0.025]) for a in angles])
+    assert np.ptp(ring[:, 0]) > GRASP_WIDTH
+    wall = box([-0.12, 0, 0.1], [0.02, 0.1, 0.1])  # a tall wall on the -x side
+    for s in range(10):
+        g = choose_grasp(ring, wall, centre=np.zeros(3), finger_axis=0.0, rng=np.random.default_rng(s))
+        assert np.isclose(np.linalg.norm(g.offset), 0.054 - RIM_INSET, atol=0.004)  # on the rim
+        assert g.offset[0] > -0.03  # never the side facing the wall (the palm would hit it)
+        radial = np.arctan2(g.offset[1], g.offset[0])
+        assert abs(np.sin(closing_angle(g, 0.0) - radial)) < 0.1  # closing across the wall of the rim

@@ -33,9 +33,10 @@ def block_actor(policy, sampling: dict, seed: int):
     return make_eval_actor(policy, seed=seed, **sampling)
 
 
-def block_env(task, policy, *, sampling: dict, n_envs: int, seed: int, device: str):
-    """A worker's env: ``n_envs`` rows of ``task`` fitted to the policy, seeded ``seed`` (as ``evaluate`` does)."""
-    env = policy_env(task.make_env(n_envs, device=device, seed=seed), policy.n_obs_steps)
+def block_env(task, policy, *, sampling: dict, n_envs: int, seed: int, device: str, first_row: int = 0):
+    """A worker's env: ``n_envs`` rows of ``task`` (from episode ``first_row`` of the evaluation) fitted to the
+    policy, seeded ``seed`` (as ``evaluate`` does)."""
+    env = policy_env(task.make_env(n_envs, device=device, seed=seed, first_row=first_row), policy.n_obs_steps)
     env = with_primer(env, block_actor(policy, sampling, seed))
     if task.eval_skip_finished:
         env = TransformedEnv(env, FirstEpisodeDone(), auto_unwrap=False)
@@ -69,8 +70,9 @@ def evaluate_in_workers(policy, task, *, n_episodes: int, seeds: list[int], devi
         raise ValueError(f"eval.backend must be one of {BACKENDS}, got '{backend}'")
     sizes = split(n_episodes, len(seeds))
     policy = policy.to("cpu").eval() if str(device) == "cpu" else policy.eval()
-    envs = [partial(block_env, task, policy, sampling=sampling, n_envs=n, seed=int(s), device=str(device))
-            for n, s in zip(sizes, seeds)]
+    starts = [sum(sizes[:b]) for b in range(len(sizes))]
+    envs = [partial(block_env, task, policy, sampling=sampling, n_envs=n, seed=int(s), device=str(device),
+                    first_row=start) for n, s, start in zip(sizes, seeds, starts)]
     actors = [partial(block_actor, policy, sampling, int(s)) for s in seeds]
     per = collector_steps(steps_per_batch, task.max_steps)
     frames = dict(frames_per_batch=n_episodes * per, total_frames=n_episodes * -(-task.max_steps // per) * per)

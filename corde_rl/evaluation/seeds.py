@@ -8,13 +8,14 @@ from corde_rl.envs.transforms import policy_env
 from corde_rl.evaluation.actors import SAMPLING_KEYS, fresh_plan_nfe, make_eval_actor  # noqa: F401 (re-exported)
 from corde_rl.evaluation.rollouts import RolloutResult, evaluate
 
-def actor_and_env(policy, task, *, n_episodes: int, seed: int, device="cpu", **sampling):
+def actor_and_env(policy, task, *, n_episodes: int, seed: int, device="cpu", first_row: int = 0, **sampling):
     """``make_eval_actor(policy, ...)`` at ``sampling`` (``SAMPLING_KEYS``) and ``task``'s env with ``n_episodes``
     parallel episodes, fitted to the policy (``policy_env``)."""
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
     actor = make_eval_actor(policy.to(device).eval(), **sampling)
-    return actor, policy_env(task.make_env(n_episodes, device=device, seed=seed), policy.n_obs_steps)
+    env = task.make_env(n_episodes, device=device, seed=seed, first_row=first_row)
+    return actor, policy_env(env, policy.n_obs_steps)
 
 
 def block_seed(seed: int, block: int) -> int:
@@ -38,7 +39,7 @@ def evaluate_policy(policy, task, *, n_episodes: int, seed: int, device="cpu", w
     for block, start in enumerate(range(0, n_episodes, size)):
         s = block_seed(seed, block)
         actor, env = actor_and_env(policy, task, n_episodes=min(size, n_episodes - start), seed=s, device=device,
-                                   **sampling)
+                                   first_row=start, **sampling)
         results.append(evaluate(actor, env, max_steps=task.max_steps, seed=s, failure_keys=task.failure_keys,
                                 group_key=task.group_key, skip_finished=task.eval_skip_finished))
         env.close()

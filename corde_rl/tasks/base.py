@@ -100,8 +100,10 @@ class Task(ABC):
         return float(self.settings.get("start_noise", 0.0)) == 0.0
 
     @abstractmethod
-    def make_env(self, num_envs: int = 1, device="cpu", seed: int | None = None) -> EnvBase:
-        """The batched TorchRL env with this task's settings (no policy transforms)."""
+    def make_env(self, num_envs: int = 1, device="cpu", seed: int | None = None, first_row: int = 0) -> EnvBase:
+        """The batched TorchRL env with this task's settings (no policy transforms). ``first_row``: the index of
+        its first row among all the episodes of an evaluation run in blocks (a task whose episodes enumerate
+        fixed starts, as LIBERO's, continues the enumeration there; others ignore it)."""
 
     def demonstrations(self, n_demos: int, seed: int, progress=None, **demo_settings) -> list[dict]:
         """Scripted demonstrations: dicts with ``observation`` [T, O], ``action`` [T, A] and optional

@@ -164,7 +164,7 @@ class ReachTask(Task):
     progress_label = "disc y (m): progress from the start to the goals' row"
     max_redraws = 20
 
-    def make_env(self, num_envs: int = 1, device="cpu", seed: int | None = None) -> ReachEnv:
+    def make_env(self, num_envs: int = 1, device="cpu", seed: int | None = None, first_row: int = 0) -> ReachEnv:
         return ReachEnv(num_envs=num_envs, device=device, seed=seed, **self.settings)
 
     def demonstrations(self, n_demos: int, seed: int, progress=None, **demo_settings) -> list[dict]:

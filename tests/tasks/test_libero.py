@@ -55,6 +55,17 @@ def test_specs_task_ids_and_fixed_starts(env):
     assert np.allclose(scene.env.get_sim_state()[1:], suite_tasks("libero_object")[0].init_states()[1][1:], atol=1e-6)
 
 
+def test_a_block_of_rows_continues_the_evaluations_enumeration_of_starts(env):
+    """Evaluation in blocks (one after another, or one per worker): the block from episode 10 runs the tasks and
+    fixed starts that rows 10 and 11 of one whole env run, so the blocks together cover the 50 starts."""
+    block = get_task("libero_object", max_steps=5).make_env(2, seed=0, first_row=10)
+    env.set_seed(0)  # restarts its rows' enumeration
+    td, whole = block.reset(), env.reset()
+    assert td["task_id"].tolist() == whole["task_id"][10:].tolist() == [0, 1]
+    assert td["init_state"].tolist() == whole["init_state"][10:].tolist() == [1, 1]
+    block.close()
+
+
 def test_rows_sharing_a_simulator_step_as_if_alone(env):
     """Rows 0 and 10 (task 0, states 0 and 1) interleaved in one scene = each row's episode stepped alone
     from the same start: a row's snapshot holds everything its next steps depend on."""

@@ -21,7 +21,7 @@ def test_a_long_box_is_grasped_across_its_narrow_side_from_any_finger_axis():
                          rng=np.random.default_rng(0))
         assert abs(np.sin(closing_angle(g, finger_axis))) > 0.99  # closes along y
         assert -np.pi / 2 <= g.turn < np.pi / 2 and np.allclose(g.offset, 0)
-        assert np.isclose(g.height, 0.01)  # 3 cm below a 2 cm top would hit the table: 1 cm above the bottom
+        assert np.isclose(g.height, 0.012)  # 40% of its 2 cm height below its top
 
 
 def test_a_tall_neighbour_turns_the_hand_away_and_a_round_object_allows_many_yaws():

@@ -29,7 +29,7 @@ class Avoiding(Task):
     # the paper's Avoiding table (its hardware, human D3IL data): not ours
     paper_figures = {"diffusion_policy": (0.62, 0.72), "vdd": (0.93, 0.78), "corde": (0.97, 0.87)}
 
-    def make_env(self, num_envs: int = 1, device="cpu", seed: int | None = None):
+    def make_env(self, num_envs: int = 1, device="cpu", seed: int | None = None, first_row: int = 0):
         from corde_rl.tasks.avoiding.env import AvoidingEnv
 
         return AvoidingEnv(num_envs=num_envs, device=device, seed=seed, **self.settings)

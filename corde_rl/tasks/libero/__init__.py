@@ -41,12 +41,13 @@ class LiberoTask(Task):
     def groups(self) -> list[str]:
         return [spec.name for spec in suite_tasks(self.suite)]
 
-    def make_env(self, num_envs: int = 1, device="cpu", seed: int | None = None, split: str = "eval"):
+    def make_env(self, num_envs: int = 1, device="cpu", seed: int | None = None, first_row: int = 0,
+                 split: str = "eval"):
         from corde_rl.tasks.libero.env import LiberoEnv
 
         return LiberoEnv(suite=self.suite, num_envs=num_envs, max_steps=self.max_steps, split=split,
                          entity_slots=ENTITY_SLOTS[self.suite], joint_slots=JOINT_SLOTS[self.suite], device=device,
-                         seed=seed)
+                         seed=seed, first_row=first_row)
 
     demo_defaults: ClassVar[dict] = DEMO_DEFAULTS
 

@@ -26,6 +26,7 @@ GRASP_WIDTH = 0.07  # the widest extent (m) the open fingers (8 cm apart) close 
 HAND_FOOTPRINTS = ((0.11, 0.04, 0.03), (0.055, 0.015, -0.01))
 CLEARANCE = 0.015   # metres the chosen footprints keep from every neighbour where possible
 RIM_INSET, RIM_DEPTH = 0.008, 0.02  # a rim grasp: in from the outer edge, down from the top (m)
+GRASP_DEPTH = 0.05  # a centred grasp: this far below the top, or 40% of the height for a short object (m)
 RELEASE_GAP = 0.015  # the held object's bottom over the destination's top when it is let go (m)
 DEMO_DEFAULTS = {"speed": [0.7, 1.0], "hover": [0.06, 0.10], "offset": 0.006, "pause_prob": 0.01, "pause_max": 4,
                  "yaw_jitter": 0.1}
@@ -107,7 +108,7 @@ def choose_grasp(points: np.ndarray, obstacles: np.ndarray, *, centre: np.ndarra
     top, bottom = points[:, 2].max(), points[:, 2].min()
     if widths.min() <= GRASP_WIDTH:
         spots = np.zeros((len(angles), 2))
-        height, fits = max(top - 0.03, bottom + 0.01), widths <= GRASP_WIDTH
+        height, fits = max(top - min(GRASP_DEPTH, 0.4 * (top - bottom)), bottom + 0.01), widths <= GRASP_WIDTH
     else:  # by the rim, in from its outer edge
         spots = along * ((rel @ along.T).max(0) - RIM_INSET)[:, None]
         height, fits, widths = top - RIM_DEPTH, np.ones(len(angles), bool), np.zeros(len(angles))
@@ -137,13 +138,16 @@ class PickPlace:
         self.scene, self.obj, self.dest, self.style = scene, obj, destination, style
         self.stage, self.timer, self.lift_z, self.in_stage, self.last_eef = 0, 0, None, 0, None
         self.wanted, self.top_z, self.grasp, self.held, self.release_z = None, None, None, None, None
+        self.chosen_at = None
 
     def orientation(self, current_xyzw: np.ndarray) -> np.ndarray:
-        """The gripper orientation this primitive holds: chosen once, at its first step, from the object's shape
-        and its neighbours."""
-        if self.wanted is None:
+        """The gripper orientation this primitive holds, chosen from the object's shape and its neighbours at its
+        first step, and again while the object moves (settling, sliding off a support) before the descent."""
+        centre = self.scene.entity_pose(self.obj)[0]
+        settling = self.stage == 0 and self.chosen_at is not None and np.linalg.norm(centre - self.chosen_at) > 0.01
+        if self.wanted is None or settling:  # chosen again while the object still moves before the descent
+            self.chosen_at = centre
             points = self.scene.entity_points(self.obj)
-            centre = self.scene.entity_pose(self.obj)[0]
             self.top_z = points[:, 2].max() - centre[2]
             self.grasp = choose_grasp(points, self.scene.obstacle_points(self.obj), centre=centre + self.style.offset,
                                       finger_axis=self.scene.finger_axis(), rng=self.style.rng)

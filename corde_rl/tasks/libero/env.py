@@ -1,8 +1,9 @@
 """A LIBERO suite as one natively batched TorchRL env (headless, state only).
 
-Row i runs task ``i % T`` of the suite's T tasks. On the evaluation split, row i's episode starts from
-LIBERO's fixed initial state ``(i // T + seed) % 50`` of its task, so 500 rows at seed 0 run each of the 50
-states of each task once; on the demonstration split a start is drawn by the task's own placement sampler
+Row i (``first_row + i`` of an evaluation run in blocks) runs task ``i % T`` of the suite's T tasks. On the
+evaluation split, row i's first episode starts from LIBERO's fixed initial state ``i // T`` (mod 50) of its
+task, so 500 rows run each of the 50 states of each task once, at every seed, as LIBERO evaluates (the seed
+varies the soft reset and the policy's noise); on the demonstration split a start is drawn by the task's own placement sampler
 (``Scene.reset_sampled``). The rows of one task share one simulator (``Scene``: snapshots swapped in per
 step). Observation: the scene's features, then the task's one-hot. Success is LIBERO's goal check and ends
 the episode (``terminated``); ``max_steps`` (LIBERO's horizon for the suite) truncates. Action: OSC_POSE,
@@ -31,13 +32,14 @@ class LiberoEnv(EnvBase):
     batch_locked = True
 
     def __init__(self, *, suite: str, num_envs: int = 1, max_steps: int, entity_slots: int, joint_slots: int,
-                 split: str = "eval", device="cpu", seed: int | None = None):
+                 split: str = "eval", device="cpu", seed: int | None = None, first_row: int = 0):
         super().__init__(batch_size=torch.Size([num_envs]), device=device)
         if split not in SPLITS:
             raise ValueError(f"split must be one of {SPLITS}, got '{split}'")
         self.task_specs = suite_tasks(suite)
         self.n_tasks, self.max_steps, self.split = len(self.task_specs), int(max_steps), split
-        self.task_id = np.arange(num_envs) % self.n_tasks
+        self.global_row = int(first_row) + np.arange(num_envs)
+        self.task_id = self.global_row % self.n_tasks
         self.scenes = {int(t): Scene(self.task_specs[t], entity_slots=entity_slots, joint_slots=joint_slots)
                        for t in sorted(set(self.task_id.tolist()))}
         self.rows: list[tuple | None] = [None] * num_envs
@@ -77,7 +79,7 @@ class LiberoEnv(EnvBase):
     def reset_row(self, i: int) -> None:
         scene = self.scenes[int(self.task_id[i])]
         if self.split == "eval":
-            k = int((i // self.n_tasks + self.seed_offset + self.episodes[i] * -(-self.batch_size[0] // self.n_tasks))
+            k = int((self.global_row[i] // self.n_tasks + self.episodes[i] * -(-self.batch_size[0] // self.n_tasks))
                     % N_INIT_STATES)
             scene.reset_to(self.task_specs[self.task_id[i]].init_states()[k], seed=self.row_seed(i))
             self.init_index[i] = k
@@ -90,7 +92,7 @@ class LiberoEnv(EnvBase):
 
     def row_seed(self, i: int) -> int:
         """numpy's seed for row i's next start: (seed, split, row, episode), disjoint between the splits."""
-        words = [self.base_seed, SPLITS.index(self.split), i, int(self.episodes[i])]
+        words = [self.base_seed, SPLITS.index(self.split), int(self.global_row[i]), int(self.episodes[i])]
         return int(np.random.SeedSequence(words).generate_state(1)[0])
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
@@ -133,4 +135,3 @@ class LiberoEnv(EnvBase):
         """Restarts every row's sequence of starts (a rerun with the seed gives the same episodes)."""
         self.base_seed = 0 if seed is None else int(seed)
         self.episodes[:] = 0
-        self.seed_offset = self.base_seed if self.split == "eval" else 0

@@ -55,7 +55,7 @@ class MetaWorldTask(Task):
     def groups(self) -> list[str]:
         return list(self.settings["env_names"])
 
-    def make_env(self, num_envs: int = 1, device="cpu", seed: int | None = None) -> MetaWorldEnv:
+    def make_env(self, num_envs: int = 1, device="cpu", seed: int | None = None, first_row: int = 0) -> MetaWorldEnv:
         return MetaWorldEnv(env_names=self.groups, num_envs=num_envs, max_steps=self.max_steps, split="eval",
                             device=device, seed=seed)
 

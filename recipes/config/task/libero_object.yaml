@@ -1,0 +1,20 @@
+# @package _global_
+# LIBERO-Object: ten grocery items, each picked and placed in the basket.
+# State only (the arm, each goal entity's pose, articulated joints, the task's one-hot); LIBERO's own success
+# check; evaluation from LIBERO's 50 fixed initial states per task; demos scripted from starts its sampler draws.
+task:
+  name: libero_object
+  demo: {speed: [0.7, 1.0], hover: [0.06, 0.10], offset: 0.006, pause_prob: 0.01, pause_max: 4, yaw_jitter: 0.1}
+env:                  # every key reaches the env (LiberoTask.default_settings)
+  max_steps: 280       # the community's LIBERO evaluation horizon for this suite: truncation; success terminates
+data:
+  n_demos: 500        # 50 per task, as LIBERO's human datasets
+model:                # the task id enters as the observation's one-hot tail
+  kind: transformer
+  d_model: 128
+  n_layers: 4
+optim:
+  steps: 8000
+eval:
+  n_episodes: 500     # 50 per task: each of LIBERO's 50 fixed initial states once
+  workers: 2          # simulator-bound: one process per core

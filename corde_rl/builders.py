@@ -257,13 +257,14 @@ class Builder:
         return self._load_demos(self._cached("demos", config=key, build=build, collective=False))
 
     def _demos_from_hdf5(self, file: Path, obs_keys):
-        from corde_rl.data.hdf5 import read_hdf5
-
         keys = None if obs_keys is None else list(obs_keys)
-        key = {"hdf5_sha256": hashlib.sha256(file.read_bytes()).hexdigest(), "obs_keys": keys}
+        digest = hashlib.sha256()
+        for part in sorted(file.glob("*.hdf5")) if file.is_dir() else [file]:  # a folder: LIBERO's per-task files
+            digest.update(part.name.encode() + part.read_bytes())
+        key = {"hdf5_sha256": digest.hexdigest(), "obs_keys": keys, "task": self.task.name}
 
         def build(path: Path, resume: Path) -> None:
-            td = read_hdf5(file, obs_keys=keys)
+            td = self.task.read_hdf5(file, keys)
             save_dataset(td, path / "data")
             stats = replay_demos(self.task, td, replay=False) | {"hdf5": str(file)}
             (path / "stats.json").write_text(json.dumps(stats, indent=2))

@@ -4,6 +4,8 @@
     python recipes/make_demos.py task=reach
     python recipes/make_demos.py task=mt10 export_hdf5=mt10.hdf5   # robomimic-style HDF5, e.g. to edit and
     python recipes/train_teacher.py task=mt10 data.hdf5=mt10.hdf5    # train from (any user's file alike)
+    python recipes/make_demos.py task=libero_object export_hdf5=lo  # LIBERO's layout: lo/<task>_demo.hdf5
+    python recipes/train_teacher.py task=libero_object data.hdf5=lo  # (LIBERO's human datasets alike)
 """
 import json
 
@@ -32,10 +34,7 @@ def main(cfg: DictConfig) -> dict:
                       path=run_dir / "demos.png",
                       title=f"{stats['n_demos']} demonstrations, {stats.get('modes_present', '?')} modes")
     if cfg.get("export_hdf5"):
-        from corde_rl.data.hdf5 import write_hdf5
-
-        stats = stats | {"hdf5": str(write_hdf5(dataset, cfg.export_hdf5, env_args={"task": b.task.name,
-                                                                                     "env": b.task.settings}))}
+        stats = stats | {"hdf5": [str(p) for p in b.task.write_hdf5(dataset, cfg.export_hdf5)]}
     write_metrics(run_dir, stats | {"task": b.task.name}, b)
     print(json.dumps(stats, indent=2))
     return stats

@@ -112,7 +112,8 @@ class DataConfig(Config):
     def check(self) -> None:
         positive(self, "n_demos", "n_obs_steps", "horizon", "batch_size")
         if self.hdf5 is not None:
-            need(self, "hdf5", Path(self.hdf5).is_file(), "must be the path of an existing HDF5 file (null: scripted demos)")
+            need(self, "hdf5", Path(self.hdf5).exists(), "must be the path of an existing HDF5 file, or of a folder of "
+                 "LIBERO's per-task files (null: scripted demos)")
         at_least(self, "seed", low=0)
         need(self, "n_action_steps", 1 <= self.n_action_steps <= self.horizon,
              f"must be an integer in [1, data.horizon={self.horizon}]")

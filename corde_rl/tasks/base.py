@@ -13,9 +13,11 @@ Env contract (what generic evaluation reads): the env is batched (``batch_size [
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
+from tensordict import TensorDict
 from torchrl.envs import EnvBase
 
 
@@ -104,6 +106,20 @@ class Task(ABC):
         """The batched TorchRL env with this task's settings (no policy transforms). ``first_row``: the index of
         its first row among all the episodes of an evaluation run in blocks (a task whose episodes enumerate
         fixed starts, as LIBERO's, continues the enumeration there; others ignore it)."""
+
+    def read_hdf5(self, path: Path, obs_keys: list[str] | None) -> TensorDict:
+        """A user's demonstration file as a step dataset (robomimic's layout, ``corde_rl.data.hdf5``)."""
+        from corde_rl.data.hdf5 import read_hdf5
+
+        if Path(path).is_dir():
+            raise ValueError(f"data.hdf5={path} is a folder; task '{self.name}' reads one HDF5 file")
+        return read_hdf5(path, obs_keys=obs_keys)
+
+    def write_hdf5(self, dataset: TensorDict, path: Path) -> list[Path]:
+        """The demonstrations as HDF5 in the layout ``read_hdf5`` reads back; the files written."""
+        from corde_rl.data.hdf5 import write_hdf5
+
+        return [write_hdf5(dataset, path, env_args={"task": self.name, "env": self.settings})]
 
     def demonstrations(self, n_demos: int, seed: int, progress=None, **demo_settings) -> list[dict]:
         """Scripted demonstrations: dicts with ``observation`` [T, O], ``action`` [T, A] and optional

@@ -162,6 +162,10 @@ def test_libero_hdf5_layout_round_trip(scene, tmp_path):
         # later steps: live positions are computed before a step's last integration, rebuilt ones after it
         assert np.abs(mine["observation"] - theirs["observation"]).max() < 5e-3
         assert np.array_equal(mine["action"], theirs["action"])
+    td = get_task("libero_object").read_hdf5(path.parent, None)  # what data.hdf5=FOLDER trains on
+    assert td["observation"].shape == (60, 33) and td["meta", "task"].unique().tolist() == [0]
+    with pytest.raises(ValueError, match="hdf5_obs_keys"):
+        get_task("libero_object").read_hdf5(path, ["ee_pos"])
     # a file of another scene (a state of the wrong size) and one without states: named, not misread
     with h5py.File(path, "a") as f:
         states = f["data/demo_0/states"][()]

@@ -63,6 +63,22 @@ class LiberoTask(Task):
                                                      joint_slots=JOINT_SLOTS[self.suite], progress=progress)
         return demos
 
+    def read_hdf5(self, path, obs_keys):
+        """LIBERO's own files (one, or a folder of the suite's): observations rebuilt from the recorded states."""
+        from corde_rl.data.dataset import demos_to_tensordict
+        from corde_rl.tasks.libero.hdf5 import read_libero_hdf5
+
+        if obs_keys is not None:
+            raise ValueError(f"data.hdf5_obs_keys={list(obs_keys)}: LIBERO files are read by their states (the "
+                             "observation is rebuilt in the scene); leave it null")
+        return demos_to_tensordict(read_libero_hdf5(path, self.suite))
+
+    def write_hdf5(self, dataset, path):
+        """LIBERO's layout: a folder with one ``<task>_demo.hdf5`` per task (``corde_rl.tasks.libero.hdf5``)."""
+        from corde_rl.tasks.libero.hdf5 import write_libero_hdf5
+
+        return write_libero_hdf5(dataset, path, self.suite)
+
     def fingerprint(self) -> str:
         import importlib.metadata as md
 

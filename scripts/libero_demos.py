@@ -9,7 +9,7 @@ import time
 import numpy as np
 
 from corde_rl.tasks.libero import ENTITY_SLOTS, JOINT_SLOTS
-from corde_rl.tasks.libero.demonstrator import DEMO_DEFAULTS, PICK_PLACE_STAGES, run_episode, start_seed
+from corde_rl.tasks.libero.demonstrator import DEMO_DEFAULTS, run_episode, start_seed
 from corde_rl.tasks.libero.scene import Scene
 from corde_rl.tasks.libero.suites import HORIZONS, suite_tasks
 
@@ -34,7 +34,7 @@ def main() -> None:
             wins += episode["success"]
             lengths.append(episode["steps"])
             if not episode["success"]:
-                stuck.append(PICK_PLACE_STAGES[int(episode["phase"][-1]) % len(PICK_PLACE_STAGES)])
+                stuck.append(episode["stage_names"][int(episode["phase"][-1])])
         scene.close()
         total.append(wins / args.episodes)
         print(f"{args.suite} task {spec.index} {spec.name}: {wins}/{args.episodes} "

@@ -25,7 +25,8 @@ def test_a_long_box_is_grasped_across_its_narrow_side_from_any_finger_axis():
 
 
 def test_a_tall_neighbour_turns_the_hand_away_and_a_round_object_allows_many_yaws():
-    can = box([0, 0, 0.04], [0.025, 0.025, 0.04])  # fits the fingers either way
+    can = np.concatenate([box([0.025 * np.cos(a), 0.025 * np.sin(a), 0.04], [0.002, 0.002, 0.04])
+                          for a in np.linspace(0, 2 * np.pi, 36, endpoint=False)])  # round: fits the fingers any way
     yaws = {round(closing_angle(choose_grasp(can, np.zeros((0, 3)), centre=np.zeros(3), finger_axis=0.0,
                                              rng=np.random.default_rng(s)), 0.0), 3) for s in range(20)}
     assert len(yaws) > 3  # equally good yaws drawn at random

@@ -27,6 +27,7 @@ HAND_FOOTPRINTS = ((0.11, 0.04, 0.03), (0.055, 0.015, -0.01))
 CLEARANCE = 0.015   # metres the chosen footprints keep from every neighbour where possible
 RIM_INSET, RIM_DEPTH = 0.008, 0.02  # a rim grasp: in from the outer edge, down from the top (m)
 GRASP_DEPTH = 0.05  # a centred grasp: this far below the top, or 40% of the height for a short object (m)
+MAX_TURN = 1.1  # radians of wrist turn a grasp keeps within where it can (the arm stalls near its joint limits)
 RELEASE_GAP = 0.015  # the held object's bottom over the destination's top when it is let go (m)
 DEMO_DEFAULTS = {"speed": [0.7, 1.0], "hover": [0.06, 0.10], "offset": 0.006, "pause_prob": 0.01, "pause_max": 4,
                  "yaw_jitter": 0.1}
@@ -54,15 +55,40 @@ class Style:
 
 
 def primitives(goal) -> list[tuple[str, tuple[str, ...]]]:
-    """The goal's predicates as (primitive, arguments), in the BDDL's order."""
+    """The goal's predicates as (primitive, arguments), in the BDDL's order, a closing one after the others (a
+    drawer or door is shut once what goes inside is in)."""
     out = []
     for pred in goal:
         name = pred[0].lower()
         if name in ("on", "in") and len(pred) == 3:
             out.append(("pick_place", tuple(pred[1:])))
+        elif name in ("turnon", "turnoff", "open", "close") and len(pred) == 2:
+            out.append((name, tuple(pred[1:])))
         else:
             raise NoDemonstrator(f"no scripted primitive for the goal predicate {pred} yet")
+    return sorted(out, key=lambda p: p[0] == "close")
+
+
+def with_openings(scene, plan: list[tuple[str, tuple[str, ...]]]) -> list[tuple[str, tuple[str, ...]]]:
+    """``plan`` with an opening before each placement into a region of a drawer that is shut."""
+    from corde_rl.tasks.libero.articulation import is_shut
+
+    out = []
+    for kind, args in plan:
+        if kind == "pick_place" and is_shut(scene, args[1]) and ("open", (args[1],)) not in out:
+            out.append(("open", (args[1],)))
+        out.append((kind, args))
     return out
+
+
+def make_primitive(scene, kind: str, args: tuple[str, ...], style: "Style", down: np.ndarray):
+    """``kind``'s primitive on ``args``; ``down``: the gripper's orientation pointing down (the episode's start)."""
+    if kind == "pick_place":
+        return PickPlace(scene, *args, style, down)
+    from corde_rl.tasks.libero.articulation import Drawer, TurnKnob
+
+    kind_class = TurnKnob if kind in ("turnon", "turnoff") else Drawer
+    return kind_class(scene, args[0], style, down, predicate=kind)
 
 
 def towards(eef: np.ndarray, target: np.ndarray, gain: float) -> np.ndarray:
@@ -78,6 +104,14 @@ def orientation_error(current_xyzw: np.ndarray, wanted_xyzw: np.ndarray) -> np.n
 
 def hold_orientation(current_xyzw: np.ndarray, wanted_xyzw: np.ndarray) -> np.ndarray:
     return np.clip(orientation_error(current_xyzw, wanted_xyzw) / ROT_SCALE, -1.0, 1.0)
+
+
+def finger_axis(quat_xyzw: np.ndarray) -> float:
+    """The horizontal angle (radians) along which a gripper at this orientation closes its fingers (its y axis)."""
+    import robosuite.utils.transform_utils as T
+
+    y = T.quat2mat(quat_xyzw)[:, 1]
+    return float(np.arctan2(y[1], y[0]))
 
 
 def yawed(quat_xyzw: np.ndarray, yaw: float) -> np.ndarray:
@@ -120,12 +154,15 @@ def choose_grasp(points: np.ndarray, obstacles: np.ndarray, *, centre: np.ndarra
             outside = np.maximum(np.abs((near * along).sum(-1)) - half_length,
                                  np.abs((near * across).sum(-1)) - half_width)
             clearance = np.minimum(clearance, outside.min(0))
+    turns = (angles - finger_axis + np.pi / 2) % np.pi - np.pi / 2  # fingers close along a line: modulo pi
     clear = fits & (clearance >= CLEARANCE)
     if not clear.any():  # no clear grasp: the most clearance among those that fit
         clear = fits & (clearance >= clearance[fits].max())
-    k = int(rng.choice(np.flatnonzero(clear & (widths <= ROUND * widths[clear].min()))))
-    turn = (angles[k] - finger_axis + np.pi / 2) % np.pi - np.pi / 2  # fingers close along a line: modulo pi
-    return Grasp(turn=float(turn), offset=spots[k], height=float(height - centre[2]))
+    best = clear & (widths <= ROUND * widths[clear].min())
+    if (best & (np.abs(turns) <= MAX_TURN)).any():  # of equally good grasps, those the wrist turns to easily
+        best &= np.abs(turns) <= MAX_TURN
+    k = int(rng.choice(np.flatnonzero(best)))
+    return Grasp(turn=float(turns[k]), offset=spots[k], height=float(height - centre[2]))
 
 
 class PickPlace:
@@ -133,9 +170,10 @@ class PickPlace:
     grasp below its top, close, lift clear of the destination, carry, lower and release."""
 
     stages = PICK_PLACE_STAGES
+    holding = ("grasp", "lift", "carry", "lower")  # stages with the gripper closed (kept closed in a pause)
 
-    def __init__(self, scene, obj: str, destination: str, style: Style):
-        self.scene, self.obj, self.dest, self.style = scene, obj, destination, style
+    def __init__(self, scene, obj: str, destination: str, style: Style, down: np.ndarray):
+        self.scene, self.obj, self.dest, self.style, self.down = scene, obj, destination, style, down
         self.stage, self.timer, self.lift_z, self.in_stage, self.last_eef = 0, 0, None, 0, None
         self.wanted, self.top_z, self.grasp, self.held, self.release_z = None, None, None, None, None
         self.chosen_at = None
@@ -150,9 +188,9 @@ class PickPlace:
             points = self.scene.entity_points(self.obj)
             self.top_z = points[:, 2].max() - centre[2]
             self.grasp = choose_grasp(points, self.scene.obstacle_points(self.obj), centre=centre + self.style.offset,
-                                      finger_axis=self.scene.finger_axis(), rng=self.style.rng)
+                                      finger_axis=finger_axis(self.down), rng=self.style.rng)
             jitter = self.style.yaw_jitter
-            self.wanted = yawed(current_xyzw, self.grasp.turn + float(self.style.rng.uniform(-jitter, jitter)))
+            self.wanted = yawed(self.down, self.grasp.turn + float(self.style.rng.uniform(-jitter, jitter)))
         return self.wanted
 
     def done(self) -> bool:
@@ -173,13 +211,13 @@ class PickPlace:
         obj, _ = self.scene.entity_pose(self.obj)
         dest, _ = self.scene.entity_pose(self.dest)
         top = obj[2] + self.top_z
-        aligned = np.linalg.norm(orientation_error(self.scene.robot_state()[3:7], self.wanted)) < 0.05
+        turn_left = np.linalg.norm(orientation_error(self.scene.robot_state()[3:7], self.wanted))
         name = self.stages[self.stage]
         grip, reached = -1.0, False
         spot = obj + s.offset + np.r_[self.grasp.offset, 0.0]
-        if name == "approach":
-            target = np.array([spot[0], spot[1], top + s.hover])
-            reached = np.linalg.norm(target - eef) < 0.01 and aligned
+        if name == "approach":  # a large turn first (after a primitive that pointed the fingers elsewhere)
+            target = np.array([spot[0], spot[1], top + s.hover]) if turn_left < 0.3 else eef
+            reached = np.linalg.norm(target - eef) < 0.01 and turn_left < 0.05
         elif name == "descend":
             target = np.array([spot[0], spot[1], obj[2] + self.grasp.height])
             reached = np.linalg.norm(target - eef) < 0.008
@@ -217,10 +255,13 @@ class PickPlace:
 
 def run_episode(scene, rng: np.random.Generator, *, max_steps: int, cfg: dict) -> dict:
     """One scripted episode from the scene's current start: the policy's features [T, F], actions [T, 7],
-    the stage index [T] (phase), the simulator's state before each step [T, S] (``sim_state``, LIBERO's
+    the stage index [T] (phase; ``stage_names`` names them), the simulator's state before each step [T, S] (``sim_state``, LIBERO's
     ``states``) and whether LIBERO's check passed."""
     style = Style.draw(rng, cfg)
-    plan = [PickPlace(scene, *args, style) for _, args in primitives(scene.spec.goal)]
+    kinds = with_openings(scene, primitives(scene.spec.goal))
+    down = scene.robot_state()[3:7].copy()  # LIBERO's starts point the gripper down
+    plan = [make_primitive(scene, kind, args, style, down) for kind, args in kinds]
+    stage_names = [f"{kind} {stage}" for (kind, _), primitive in zip(kinds, plan) for stage in primitive.stages]
     features, actions, phases, states = [], [], [], []
     offset, pause = 0, 0
     for _ in range(max_steps):
@@ -236,7 +277,7 @@ def run_episode(scene, rng: np.random.Generator, *, max_steps: int, cfg: dict) -
         action[3:6] = hold_orientation(state[3:7], primitive.orientation(state[3:7]))
         if pause > 0:
             pause -= 1
-            action[6] = 1.0 if primitive.stages[primitive.stage] in ("grasp", "lift", "carry", "lower") else -1.0
+            action[6] = 1.0 if primitive.stages[primitive.stage] in primitive.holding else -1.0
         else:
             action[:3], action[6] = primitive.act(state[:3])
         features.append(scene.features())
@@ -248,7 +289,7 @@ def run_episode(scene, rng: np.random.Generator, *, max_steps: int, cfg: dict) -
             break
     return {"features": np.array(features), "action": np.array(actions, dtype=np.float32),
             "phase": np.array(phases, dtype=np.int64), "sim_state": np.array(states), "success": scene.success(),
-            "steps": len(actions)}
+            "steps": len(actions), "stage_names": stage_names}
 
 
 def start_seed(seed: int, task: int, attempt: int) -> int:

@@ -179,29 +179,28 @@ class Scene:
 
     def entity_points(self, name: str) -> np.ndarray:
         """World points [n, 3] over the boxes bounding an object's collision geoms (its extent and shape)."""
-        if name not in self._geoms:
-            m, root = self.model, self.inner.obj_body_id[name]
+        return self.body_points(self.inner.obj_body_id[name])
+
+    def body_points(self, root: int) -> np.ndarray:
+        """``entity_points`` of the MuJoCo body ``root`` and the bodies under it (a drawer, a knob)."""
+        if root not in self._geoms:
+            m = self.model
 
             def under_root(body: int) -> bool:
                 while body not in (0, root):
                     body = m.body_parentid[body]
                 return body == root
 
-            self._geoms[name] = [g for g in range(m.ngeom) if under_root(m.geom_bodyid[g])
+            self._geoms[root] = [g for g in range(m.ngeom) if under_root(m.geom_bodyid[g])
                                  and (m.geom_contype[g] or m.geom_conaffinity[g])]
         m, d = self.model, self.data
         return np.concatenate([d.geom_xpos[g] + (m.geom_aabb[g][:3] + box_points(m.geom_aabb[g][3:]))
-                               @ d.geom_xmat[g].reshape(3, 3).T for g in self._geoms[name]])
+                               @ d.geom_xmat[g].reshape(3, 3).T for g in self._geoms[root]])
 
     def obstacle_points(self, name: str) -> np.ndarray:
         """``entity_points`` of every object and fixture but ``name`` (what a hand reaching for it may hit)."""
         others = [n for n in self.inner.obj_body_id if n != name]
         return np.concatenate([self.entity_points(n) for n in others]) if others else np.zeros((0, 3))
-
-    def finger_axis(self) -> float:
-        """The horizontal angle (radians) along which the gripper's fingers close."""
-        left, right = (self.data.xpos[self.model.body(f"gripper0_{side}finger").id] for side in ("left", "right"))
-        return float(np.arctan2(*(left - right)[1::-1]))
 
     def joint_value(self, name: str) -> float:
         return float(self.data.qpos[self.model.joint(self._joints(name)[0]).qposadr[0]])

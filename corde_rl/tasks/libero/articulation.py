@@ -1,0 +1,182 @@
+"""Scripted primitives for LIBERO's articulated goals: turn a stove's knob on or off (grasp it from above, turn
+the wrist about its hinge), open or close a drawer (reach it from the front with the fingers pointing at it,
+pinch the handle and pull; push it shut). Each is a sequence of stages with the interface of
+``demonstrator.PickPlace``; the joint's target is the middle of the range LIBERO's predicate accepts."""
+from __future__ import annotations
+
+import numpy as np
+
+from corde_rl.tasks.libero.demonstrator import (STAGE_LIMIT, choose_grasp, finger_axis, orientation_error, towards,
+                                                yawed)
+
+PRESHAPE = 0.031  # fingers (m each) at which closing stops before a handle: they settle near 0.022 (it lags)
+HANDLE_TILT = 0.3  # radians the fingers point down as they reach a handle: the hand stays above what lies below
+RANGES = {"turnon": "default_turnon_ranges", "turnoff": "default_turnoff_ranges", "open": "default_open_ranges",
+          "close": "default_close_ranges"}
+
+
+def articulated_joint(scene, name: str, predicate: str) -> tuple[int, float]:
+    """(MuJoCo joint id, target value) of the joint behind goal entity ``name`` (a fixture, or a region on one)
+    for ``predicate``: the middle of the range in which LIBERO's check holds."""
+    joints = scene._joints(name)
+    if not joints:
+        raise ValueError(f"LIBERO goal ({predicate} {name}): {name} has no joint")
+    joint = scene.model.joint(joints[0]).id
+    owner = next((f for f in scene.inner.fixtures_dict.values() if joints[0] in (getattr(f, "joints", None) or [])),
+                 None)
+    ranges = (getattr(owner, "object_properties", {}) or {}).get("articulation", {}).get(RANGES[predicate])
+    if not ranges:
+        raise ValueError(f"LIBERO goal ({predicate} {name}): its fixture declares no {RANGES[predicate]}")
+    return joint, float(np.mean(ranges))
+
+
+def is_shut(scene, name: str) -> bool:
+    """Whether goal entity ``name`` is a region inside a drawer (or door) that is not open."""
+    if name not in scene.inner.object_sites_dict or not scene._joints(name):
+        return False
+    try:
+        joint, target = articulated_joint(scene, name, "open")
+    except ValueError:
+        return False
+    return abs(float(scene.data.qpos[scene.model.jnt_qposadr[joint]]) - target) > 0.05
+
+
+class TurnKnob:
+    """Pinch the knob from above (across its narrow side), turn the wrist about the hinge until the joint is in
+    the target range, let go and rise."""
+
+    stages = ("approach", "descend", "grasp", "turn", "release", "retreat")
+    holding = ("grasp", "turn")
+
+    def __init__(self, scene, fixture: str, style, down: np.ndarray, predicate: str = "turnon"):
+        self.scene, self.style, self.down = scene, style, down
+        self.joint, self.target = articulated_joint(scene, fixture, predicate)
+        self.knob = int(scene.model.jnt_bodyid[self.joint])
+        self.stage, self.in_stage, self.wanted, self.turned = 0, 0, None, None
+
+    def done(self) -> bool:
+        return self.stage >= len(self.stages)
+
+    def value(self) -> float:
+        return float(self.scene.data.qpos[self.scene.model.jnt_qposadr[self.joint]])
+
+    def orientation(self, current_xyzw: np.ndarray) -> np.ndarray:
+        if self.wanted is None:
+            points = self.scene.body_points(self.knob)
+            points = points[points[:, 2] > points[:, 2].max() - 0.02]  # the grip, above the dial's marks
+            self.spot = points.mean(0)
+            self.top = points[:, 2].max()
+            grasp = choose_grasp(points, np.zeros((0, 3)), centre=self.spot, finger_axis=finger_axis(self.down),
+                                 rng=self.style.rng)
+            self.wanted = yawed(self.down, grasp.turn)
+            self.turned = yawed(self.wanted, 1.2 * (self.target - self.value()))
+        return self.turned if self.stages[min(self.stage, len(self.stages) - 1)] == "turn" else self.wanted
+
+    def act(self, eef: np.ndarray) -> tuple[np.ndarray, float]:
+        s, name = self.style, self.stages[self.stage]
+        grip, reached = -1.0, False
+        above = np.array([self.spot[0], self.spot[1], self.top + s.hover])
+        if name == "approach":
+            target = above
+            reached = (np.linalg.norm(target - eef) < 0.01 and np.linalg.norm(
+                orientation_error(self.scene.robot_state()[3:7], self.wanted)) < 0.05)
+        elif name == "descend":
+            target = np.array([self.spot[0], self.spot[1], self.top - 0.012])
+            reached = np.linalg.norm(target - eef) < 0.006
+        elif name in ("grasp", "release"):
+            target, grip = eef, (1.0 if name == "grasp" else -1.0)
+            reached = self.in_stage > 8
+        elif name == "turn":
+            target, grip = np.array([self.spot[0], self.spot[1], eef[2]]), 1.0
+            low, high = sorted((self.target - 0.1, self.target + 0.1))
+            reached = low <= self.value() <= high or abs(self.value() - self.target) < 0.15
+        else:  # retreat
+            target = above
+            reached = abs(target[2] - eef[2]) < 0.02
+        self.in_stage += 1
+        if reached or self.in_stage > STAGE_LIMIT:
+            self.stage, self.in_stage = self.stage + 1, 0
+        return towards(eef, target, s.gain), grip
+
+
+def facing(direction: np.ndarray, tilt: float) -> np.ndarray:
+    """The gripper orientation (quaternion xyzw) pointing its fingers along the horizontal ``direction`` tipped
+    ``tilt`` radians down, closing them in the vertical plane through that direction."""
+    import robosuite.utils.transform_utils as T
+
+    ahead = np.array([direction[0], direction[1], 0.0]) / np.linalg.norm(direction[:2])
+    z = ahead * np.cos(tilt) - np.array([0.0, 0.0, 1.0]) * np.sin(tilt)
+    y = np.array([0.0, 0.0, 1.0]) - z[2] * z
+    y /= np.linalg.norm(y)
+    return T.mat2quat(np.stack([np.cross(y, z), y, z], 1)), z
+
+
+class Drawer:
+    """Open a drawer (turn the fingers to point at it, tipped down, from a stand-off in front, pinch its handle, pull along
+    the slide until the joint is in the open range, let go, back off) or close it (the same stand-off, the
+    closed fingers push its front along the slide)."""
+
+    holding = ("grasp", "pull")
+
+    def __init__(self, scene, region: str, style, down: np.ndarray, predicate: str = "open"):
+        self.scene, self.style, self.opening = scene, style, predicate == "open"
+        self.joint, self.target = articulated_joint(scene, region, predicate)
+        self.body = int(scene.model.jnt_bodyid[self.joint])
+        self.stages = (("turn", "front", "insert", "grasp", "pull", "release", "back") if self.opening
+                       else ("turn", "front", "push", "back"))
+        self.stage, self.in_stage, self.wanted = 0, 0, None
+
+    def done(self) -> bool:
+        return self.stage >= len(self.stages)
+
+    def value(self) -> float:
+        return float(self.scene.data.qpos[self.scene.model.jnt_qposadr[self.joint]])
+
+    def preshape(self) -> float:
+        """The gripper command that half-closes the fingers (what lies below a handle stays clear of them)."""
+        return 1.0 if self.scene.robot_state()[7] > PRESHAPE else 0.0
+
+    def _plan(self) -> None:
+        m, d = self.scene.model, self.scene.data
+        axis = d.xmat[self.body].reshape(3, 3) @ m.jnt_axis[self.joint]
+        self.out = axis * np.sign(self.target - self.value()) * (1 if self.opening else -1)  # out of the cabinet
+        points = self.scene.body_points(self.body)
+        reach = points @ self.out
+        self.handle = points[reach > reach.max() - 0.012].mean(0)  # the handle (or the front) sticks out most
+        self.travel = abs(self.target - self.value())
+        self.wanted, self.approach = facing(-self.out, HANDLE_TILT)
+
+    def orientation(self, current_xyzw: np.ndarray) -> np.ndarray:
+        if self.wanted is None:
+            self._plan()
+        return self.wanted
+
+    def act(self, eef: np.ndarray) -> tuple[np.ndarray, float]:
+        s, name = self.style, self.stages[self.stage]
+        grip, reached = (1.0 if not self.opening else -1.0), False
+        standoff = self.handle - self.approach * 0.12
+        low, high = sorted((self.target - 0.01, self.target + 0.01))
+        in_range = low - 0.01 <= self.value() <= high + 0.01
+        if name == "turn":
+            target = standoff + np.array([0.0, 0.0, 0.08])
+            reached = (np.linalg.norm(target - eef) < 0.02 and np.linalg.norm(
+                orientation_error(self.scene.robot_state()[3:7], self.wanted)) < 0.08)
+        elif name == "front":
+            target, grip = standoff, self.preshape()
+            reached = np.linalg.norm(target - eef) < 0.01
+        elif name == "insert":
+            target, grip = self.handle + self.approach * 0.005, self.preshape()
+            reached = np.linalg.norm(target - eef) < 0.008
+        elif name in ("grasp", "release"):
+            target, grip = eef, (1.0 if name == "grasp" else -1.0)
+            reached = self.in_stage > 8
+        elif name in ("pull", "push"):
+            target, grip = self.handle + self.out * (self.travel + 0.03) * (1 if self.opening else -1), 1.0
+            reached = in_range
+        else:  # back off, out of the way
+            target = eef + self.out * 0.1
+            reached = self.in_stage > 12
+        self.in_stage += 1
+        if reached or self.in_stage > STAGE_LIMIT:
+            self.stage, self.in_stage = self.stage + 1, 0
+        return towards(eef, target, s.gain), grip

@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 
+from corde_rl.tasks.base import NoDemonstrator
 from corde_rl.tasks.libero import ENTITY_SLOTS, JOINT_SLOTS
 from corde_rl.tasks.libero.demonstrator import DEMO_DEFAULTS, run_episode, start_seed
 from corde_rl.tasks.libero.scene import Scene
@@ -30,16 +31,23 @@ def main() -> None:
         for k in range(args.episodes):
             scene.reset_sampled(start_seed(args.seed, spec.index, k))
             rng = np.random.default_rng([args.seed, spec.index, k])
-            episode = run_episode(scene, rng, max_steps=HORIZONS[args.suite], cfg=DEMO_DEFAULTS)
+            try:
+                episode = run_episode(scene, rng, max_steps=HORIZONS[args.suite], cfg=DEMO_DEFAULTS)
+            except NoDemonstrator as err:
+                print(f"{args.suite} task {spec.index} {spec.name}: no demonstrator ({err})", flush=True)
+                break
             wins += episode["success"]
             lengths.append(episode["steps"])
             if not episode["success"]:
                 stuck.append(episode["stage_names"][int(episode["phase"][-1])])
         scene.close()
         total.append(wins / args.episodes)
+        if not lengths:
+            continue
         print(f"{args.suite} task {spec.index} {spec.name}: {wins}/{args.episodes} "
               f"(steps {lengths}; failures ended in {stuck or '-'})", flush=True)
     print(f"{args.suite}: mean success {np.mean(total):.3f} over {len(total)} tasks x {args.episodes} episodes "
+          "(a task without a demonstrator counts 0) "
           f"({time.perf_counter() - start:.0f} s)")
 
 

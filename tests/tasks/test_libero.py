@@ -193,3 +193,30 @@ def test_objects_on_a_fixture_region_start_where_the_fixed_starts_put_them():
         sampled = scene.entity_pose("akita_black_bowl_1")[0]
         assert np.abs(sampled[:2] - fixed[:2]).max() < 0.08 and abs(sampled[2] - fixed[2]) < 1e-6
     scene.close()
+
+
+@pytest.mark.parametrize("task, primitive", [(7, "turnon"), (0, "open")])
+def test_scripted_articulation_succeeds(task, primitive):
+    """LIBERO-Goal's knob (turn the stove on) and drawer (open the middle drawer): a scripted episode each, by
+    LIBERO's own check, the joint moved into the range its predicate accepts."""
+    spec = suite_tasks("libero_goal")[task]
+    assert spec.goal[0][0] == primitive
+    scene = Scene(spec, entity_slots=ENTITY_SLOTS["libero_goal"], joint_slots=JOINT_SLOTS["libero_goal"])
+    scene.reset_sampled(4000 + task)
+    before = scene.joint_value(spec.goal[0][1])
+    episode = run_episode(scene, np.random.default_rng(task), max_steps=300, cfg=DEMO_DEFAULTS)
+    assert episode["success"] and abs(scene.joint_value(spec.goal[0][1]) - before) > 0.1
+    assert episode["stage_names"][int(episode["phase"][-1])].startswith(primitive)
+    scene.close()
+
+
+def test_a_goal_without_a_primitive_is_named():
+    """LIBERO-10's microwave door is hinged: no scripted primitive yet, and the error says so."""
+    from corde_rl.tasks.base import NoDemonstrator
+
+    spec = suite_tasks("libero_10")[9]
+    scene = Scene(spec, entity_slots=ENTITY_SLOTS["libero_10"], joint_slots=JOINT_SLOTS["libero_10"])
+    scene.reset_sampled(0)
+    with pytest.raises(NoDemonstrator, match="hinged door"):
+        run_episode(scene, np.random.default_rng(0), max_steps=5, cfg=DEMO_DEFAULTS)
+    scene.close()

@@ -6,9 +6,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from corde_rl.tasks.base import NoDemonstrator
 from corde_rl.tasks.libero.demonstrator import (STAGE_LIMIT, choose_grasp, finger_axis, orientation_error, towards,
                                                 yawed)
 
+SLIDE = 2  # mujoco.mjtJoint.mjJNT_SLIDE
 PRESHAPE = 0.031  # fingers (m each) at which closing stops before a handle: they settle near 0.022 (it lags)
 HANDLE_TILT = 0.3  # radians the fingers point down as they reach a handle: the hand stays above what lies below
 RANGES = {"turnon": "default_turnon_ranges", "turnoff": "default_turnoff_ranges", "open": "default_open_ranges",
@@ -121,6 +123,9 @@ class Drawer:
     def __init__(self, scene, region: str, style, down: np.ndarray, predicate: str = "open"):
         self.scene, self.style, self.opening = scene, style, predicate == "open"
         self.joint, self.target = articulated_joint(scene, region, predicate)
+        if scene.model.jnt_type[self.joint] != SLIDE:
+            raise NoDemonstrator(f"LIBERO goal ({predicate} {region}): a hinged door; only sliding drawers are "
+                                 "scripted yet")
         self.body = int(scene.model.jnt_bodyid[self.joint])
         self.stages = (("turn", "front", "insert", "grasp", "pull", "release", "back") if self.opening
                        else ("turn", "front", "push", "back"))

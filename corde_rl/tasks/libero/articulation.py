@@ -10,6 +10,7 @@ from corde_rl.tasks.base import NoDemonstrator
 from corde_rl.tasks.libero.demonstrator import (STAGE_LIMIT, choose_grasp, finger_axis, orientation_error, towards,
                                                 yawed)
 
+PUSH_STANDOFF = 0.05  # metres in front of a drawer's face the closed fingers go down before pushing it shut
 SLIDE = 2  # mujoco.mjtJoint.mjJNT_SLIDE
 PRESHAPE = 0.031  # fingers (m each) at which closing stops before a handle: they settle near 0.022 (it lags)
 HANDLE_TILT = 0.3  # radians the fingers point down as they reach a handle: the hand stays above what lies below
@@ -121,7 +122,7 @@ class Drawer:
     holding = ("grasp", "pull")
 
     def __init__(self, scene, region: str, style, down: np.ndarray, predicate: str = "open"):
-        self.scene, self.style, self.opening = scene, style, predicate == "open"
+        self.scene, self.style, self.down, self.opening = scene, style, down, predicate == "open"
         self.joint, self.target = articulated_joint(scene, region, predicate)
         if scene.model.jnt_type[self.joint] != SLIDE:
             raise NoDemonstrator(f"LIBERO goal ({predicate} {region}): a hinged door; only sliding drawers are "
@@ -149,7 +150,12 @@ class Drawer:
         reach = points @ self.out
         self.handle = points[reach > reach.max() - 0.012].mean(0)  # the handle (or the front) sticks out most
         self.travel = abs(self.target - self.value())
-        self.wanted, self.approach = facing(-self.out, HANDLE_TILT)
+        if self.opening:
+            self.wanted, self.approach = facing(-self.out, HANDLE_TILT)
+        else:  # fingers down, closing along the front (the palm's long side parallel to it): a flat pusher
+            along_front = np.arctan2(self.out[1], self.out[0]) + np.pi / 2
+            self.wanted = yawed(self.down, (along_front - finger_axis(self.down) + np.pi / 2) % np.pi - np.pi / 2)
+            self.approach = np.array([0.0, 0.0, -1.0])
 
     def orientation(self, current_xyzw: np.ndarray) -> np.ndarray:
         if self.wanted is None:
@@ -159,11 +165,12 @@ class Drawer:
     def act(self, eef: np.ndarray) -> tuple[np.ndarray, float]:
         s, name = self.style, self.stages[self.stage]
         grip, reached = (1.0 if not self.opening else -1.0), False
-        standoff = self.handle - self.approach * 0.12
+        standoff = (self.handle - self.approach * 0.12 if self.opening
+                    else self.handle + self.out * PUSH_STANDOFF)  # in front of the face, at the handle's height
         low, high = sorted((self.target - 0.01, self.target + 0.01))
         in_range = low - 0.01 <= self.value() <= high + 0.01
         if name == "turn":
-            target = standoff + np.array([0.0, 0.0, 0.08])
+            target = standoff + np.array([0.0, 0.0, 0.08 if self.opening else 0.12])
             reached = (np.linalg.norm(target - eef) < 0.02 and np.linalg.norm(
                 orientation_error(self.scene.robot_state()[3:7], self.wanted)) < 0.08)
         elif name == "front":
@@ -179,7 +186,7 @@ class Drawer:
             target, grip = self.handle + self.out * (self.travel + 0.03) * (1 if self.opening else -1), 1.0
             reached = in_range
         else:  # back off, out of the way
-            target = eef + self.out * 0.1
+            target = eef + (self.out * 0.1 if self.opening else np.array([0.0, 0.0, 0.1]))
             reached = self.in_stage > 12
         self.in_stage += 1
         if reached or self.in_stage > STAGE_LIMIT:

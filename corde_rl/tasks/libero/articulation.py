@@ -51,7 +51,7 @@ class TurnKnob:
     stages = ("approach", "descend", "grasp", "turn", "release", "retreat")
     holding = ("grasp", "turn")
 
-    def __init__(self, scene, fixture: str, style, down: np.ndarray, predicate: str = "turnon"):
+    def __init__(self, scene, fixture: str, *, style, down: np.ndarray, predicate: str = "turnon"):
         self.scene, self.style, self.down = scene, style, down
         self.joint, self.target = articulated_joint(scene, fixture, predicate)
         self.knob = int(scene.model.jnt_bodyid[self.joint])
@@ -121,7 +121,7 @@ class Drawer:
 
     holding = ("grasp", "pull")
 
-    def __init__(self, scene, region: str, style, down: np.ndarray, predicate: str = "open"):
+    def __init__(self, scene, region: str, *, style, down: np.ndarray, predicate: str = "open"):
         self.scene, self.style, self.down, self.opening = scene, style, down, predicate == "open"
         self.joint, self.target = articulated_joint(scene, region, predicate)
         if scene.model.jnt_type[self.joint] != SLIDE:

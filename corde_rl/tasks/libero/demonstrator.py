@@ -81,14 +81,14 @@ def with_openings(scene, plan: list[tuple[str, tuple[str, ...]]]) -> list[tuple[
     return out
 
 
-def make_primitive(scene, kind: str, args: tuple[str, ...], style: "Style", down: np.ndarray):
+def make_primitive(scene, kind: str, *, args: tuple[str, ...], style: "Style", down: np.ndarray):
     """``kind``'s primitive on ``args``; ``down``: the gripper's orientation pointing down (the episode's start)."""
     if kind == "pick_place":
-        return PickPlace(scene, *args, style, down)
+        return PickPlace(scene, args[0], destination=args[1], style=style, down=down)
     from corde_rl.tasks.libero.articulation import Drawer, TurnKnob
 
     kind_class = TurnKnob if kind in ("turnon", "turnoff") else Drawer
-    return kind_class(scene, args[0], style, down, predicate=kind)
+    return kind_class(scene, args[0], style=style, down=down, predicate=kind)
 
 
 def towards(eef: np.ndarray, target: np.ndarray, gain: float) -> np.ndarray:
@@ -172,7 +172,7 @@ class PickPlace:
     stages = PICK_PLACE_STAGES
     holding = ("grasp", "lift", "carry", "lower")  # stages with the gripper closed (kept closed in a pause)
 
-    def __init__(self, scene, obj: str, destination: str, style: Style, down: np.ndarray):
+    def __init__(self, scene, obj: str, *, destination: str, style: Style, down: np.ndarray):
         self.scene, self.obj, self.dest, self.style, self.down = scene, obj, destination, style, down
         self.stage, self.timer, self.lift_z, self.in_stage, self.last_eef = 0, 0, None, 0, None
         self.wanted, self.top_z, self.grasp, self.held, self.release_z = None, None, None, None, None
@@ -260,7 +260,7 @@ def run_episode(scene, rng: np.random.Generator, *, max_steps: int, cfg: dict) -
     style = Style.draw(rng, cfg)
     kinds = with_openings(scene, primitives(scene.spec.goal))
     down = scene.robot_state()[3:7].copy()  # LIBERO's starts point the gripper down
-    plan = [make_primitive(scene, kind, args, style, down) for kind, args in kinds]
+    plan = [make_primitive(scene, kind, args=args, style=style, down=down) for kind, args in kinds]
     stage_names = [f"{kind} {stage}" for (kind, _), primitive in zip(kinds, plan) for stage in primitive.stages]
     features, actions, phases, states = [], [], [], []
     offset, pause = 0, 0

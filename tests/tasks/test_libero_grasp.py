@@ -1,7 +1,7 @@
 """The LIBERO demonstrator's grasp choice on constructed shapes (no simulator)."""
 import numpy as np
 
-from corde_rl.tasks.libero.demonstrator import GRASP_WIDTH, RIM_INSET, choose_grasp
+from corde_rl.tasks.libero.grasping import GRASP_WIDTH, RIM_INSET, choose_grasp
 from corde_rl.tasks.libero.scene import box_points
 
 

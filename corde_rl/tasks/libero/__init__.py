@@ -9,15 +9,10 @@ from typing import ClassVar
 from corde_rl.tasks.base import Task
 from corde_rl.tasks.libero.demonstrator import DEMO_DEFAULTS
 from corde_rl.tasks.libero.scene import POSE_DIM, ROBOT_DIM
-from corde_rl.tasks.libero.suites import HORIZONS, TITLES, suite_tasks
+from corde_rl.tasks.libero.suites import ENTITY_SLOTS, HORIZONS, JOINT_SLOTS, N_TASKS, TITLES, suite_tasks
 from corde_rl.tasks.registry import register_task
 
 TASK_NAMES = ("libero_object", "libero_spatial", "libero_goal", "libero_10")
-N_TASKS = 10  # every suite
-# observation slots: goal entities (objects / regions) and articulated ones (drawers, stove, microwave) a
-# task's goal names at most, per suite (tests/tasks/test_libero.py checks them against the BDDL goals)
-ENTITY_SLOTS = {"libero_object": 2, "libero_spatial": 2, "libero_goal": 2, "libero_10": 4}
-JOINT_SLOTS = {"libero_object": 0, "libero_spatial": 0, "libero_goal": 2, "libero_10": 2}
 
 
 class LiberoTask(Task):

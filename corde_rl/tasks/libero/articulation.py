@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 
 from corde_rl.tasks.base import NoDemonstrator
-from corde_rl.tasks.libero.demonstrator import (STAGE_LIMIT, choose_grasp, finger_axis, orientation_error, towards,
-                                                yawed)
+from corde_rl.tasks.libero.control import STAGE_LIMIT, finger_axis, orientation_error, towards, yawed
+from corde_rl.tasks.libero.grasping import choose_grasp
 
 PUSH_STANDOFF = 0.05  # metres in front of a drawer's face the closed fingers go down before pushing it shut
 SLIDE = 2  # mujoco.mjtJoint.mjJNT_SLIDE

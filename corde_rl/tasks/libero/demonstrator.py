@@ -3,9 +3,9 @@ primitive a sequence of stages driven by proportional OSC_POSE control toward ta
 simulator (object and region poses). Human-like variation per episode: speed, hover height, approach
 offsets and short hesitations. The stage index is kept as the step's ``phase`` (analysis only).
 
-Primitives so far: pick-and-place (``On`` / ``In`` an object or region), which covers LIBERO-Object and
-LIBERO-Spatial. A goal with another predicate (``Open``, ``Close``, ``Turnon``, pushing) has no primitive
-yet and raises ``NoDemonstrator`` naming it.
+Primitives: pick and place (``On`` / ``In`` an object or region; grasps from ``grasping``), and in
+``articulation`` a knob (``Turnon`` / ``Turnoff``) and a drawer (``Open`` / ``Close``, and an opening before a
+placement into a shut drawer). Any other goal (a hinged door) raises ``NoDemonstrator`` naming it.
 """
 from __future__ import annotations
 
@@ -14,20 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from corde_rl.tasks.base import NoDemonstrator
+from corde_rl.tasks.libero.articulation import Drawer, TurnKnob, is_shut
+from corde_rl.tasks.libero.control import STAGE_LIMIT, finger_axis, hold_orientation, orientation_error, towards, yawed
+from corde_rl.tasks.libero.grasping import choose_grasp
 
-POS_SCALE = 0.05  # metres per unit of OSC_POSE position action (robosuite's default output_max)
-ROT_SCALE = 0.5   # radians per unit of rotation action
-STAGE_LIMIT = 80  # steps before a stage gives up on its target and moves on
 PICK_PLACE_STAGES = ("approach", "descend", "grasp", "lift", "carry", "lower", "release", "retreat")
-ROUND = 1.15     # closing directions within this factor of the narrowest are equally good (the choice is random)
-GRASP_WIDTH = 0.07  # the widest extent (m) the open fingers (8 cm apart) close across
-# seen from above, around the grasp point: (half length along the finger axis, half width across it, height above
-# the grip site) of the palm and of the fingers; a neighbour inside either footprint, and higher, is hit
-HAND_FOOTPRINTS = ((0.11, 0.04, 0.03), (0.055, 0.015, -0.01))
-CLEARANCE = 0.015   # metres the chosen footprints keep from every neighbour where possible
-RIM_INSET, RIM_DEPTH = 0.008, 0.02  # a rim grasp: in from the outer edge, down from the top (m)
-GRASP_DEPTH = 0.05  # a centred grasp: this far below the top, or 40% of the height for a short object (m)
-MAX_TURN = 1.1  # radians of wrist turn a grasp keeps within where it can (the arm stalls near its joint limits)
 RELEASE_GAP = 0.015  # the held object's bottom over the destination's top when it is let go (m)
 DEMO_DEFAULTS = {"speed": [0.7, 1.0], "hover": [0.06, 0.10], "offset": 0.006, "pause_prob": 0.01, "pause_max": 4,
                  "yaw_jitter": 0.1}
@@ -71,8 +62,6 @@ def primitives(goal) -> list[tuple[str, tuple[str, ...]]]:
 
 def with_openings(scene, plan: list[tuple[str, tuple[str, ...]]]) -> list[tuple[str, tuple[str, ...]]]:
     """``plan`` with an opening before each placement into a region of a drawer that is shut."""
-    from corde_rl.tasks.libero.articulation import is_shut
-
     out = []
     for kind, args in plan:
         if kind == "pick_place" and is_shut(scene, args[1]) and ("open", (args[1],)) not in out:
@@ -85,84 +74,8 @@ def make_primitive(scene, kind: str, *, args: tuple[str, ...], style: "Style", d
     """``kind``'s primitive on ``args``; ``down``: the gripper's orientation pointing down (the episode's start)."""
     if kind == "pick_place":
         return PickPlace(scene, args[0], destination=args[1], style=style, down=down)
-    from corde_rl.tasks.libero.articulation import Drawer, TurnKnob
-
     kind_class = TurnKnob if kind in ("turnon", "turnoff") else Drawer
     return kind_class(scene, args[0], style=style, down=down, predicate=kind)
-
-
-def towards(eef: np.ndarray, target: np.ndarray, gain: float) -> np.ndarray:
-    return np.clip((target - eef) / POS_SCALE * gain, -1.0, 1.0)
-
-
-def orientation_error(current_xyzw: np.ndarray, wanted_xyzw: np.ndarray) -> np.ndarray:
-    """The world-frame axis-angle rotation taking the current orientation to the wanted one."""
-    import robosuite.utils.transform_utils as T
-
-    return T.quat2axisangle(T.quat_multiply(wanted_xyzw, T.quat_inverse(current_xyzw)))
-
-
-def hold_orientation(current_xyzw: np.ndarray, wanted_xyzw: np.ndarray) -> np.ndarray:
-    return np.clip(orientation_error(current_xyzw, wanted_xyzw) / ROT_SCALE, -1.0, 1.0)
-
-
-def finger_axis(quat_xyzw: np.ndarray) -> float:
-    """The horizontal angle (radians) along which a gripper at this orientation closes its fingers (its y axis)."""
-    import robosuite.utils.transform_utils as T
-
-    y = T.quat2mat(quat_xyzw)[:, 1]
-    return float(np.arctan2(y[1], y[0]))
-
-
-def yawed(quat_xyzw: np.ndarray, yaw: float) -> np.ndarray:
-    """``quat_xyzw`` turned by ``yaw`` radians about the world's vertical."""
-    import robosuite.utils.transform_utils as T
-
-    return T.quat_multiply(np.array([0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)]), quat_xyzw)
-
-
-@dataclass(frozen=True)
-class Grasp:
-    turn: float          # yaw (radians) from the current finger axis
-    offset: np.ndarray   # grasp point minus the object's position (x, y)
-    height: float        # grip-site height minus the object's position
-
-
-def choose_grasp(points: np.ndarray, obstacles: np.ndarray, *, centre: np.ndarray, finger_axis: float,
-                 rng: np.random.Generator) -> Grasp:
-    """A grasp of an object with hull corners ``points`` [n, 3] at ``centre`` among ``obstacles`` [m, 3] (the
-    other objects' corners). An object the fingers close across is grasped at its centre, across a side it
-    fits; a wider one (a bowl) by its rim, closing across the wall. Of the closing directions, those whose hand
-    footprints keep clear of taller neighbours; narrow sides first; equally good ones drawn at random."""
-    angles = np.linspace(0.0, 2 * np.pi, 72, endpoint=False)
-    along = np.stack([np.cos(angles), np.sin(angles)], 1)  # [K, 2] closing directions
-    across = np.stack([-along[:, 1], along[:, 0]], 1)
-    rel = points[:, :2] - centre[:2]
-    widths = np.ptp(rel @ along.T, axis=0)
-    top, bottom = points[:, 2].max(), points[:, 2].min()
-    if widths.min() <= GRASP_WIDTH:
-        spots = np.zeros((len(angles), 2))
-        height, fits = max(top - min(GRASP_DEPTH, 0.4 * (top - bottom)), bottom + 0.01), widths <= GRASP_WIDTH
-    else:  # by the rim, in from its outer edge
-        spots = along * ((rel @ along.T).max(0) - RIM_INSET)[:, None]
-        height, fits, widths = top - RIM_DEPTH, np.ones(len(angles), bool), np.zeros(len(angles))
-    clearance = np.full(len(angles), np.inf)
-    for half_length, half_width, rise in HAND_FOOTPRINTS:
-        high = obstacles[obstacles[:, 2] > height + rise, :2] - centre[:2]
-        if len(high):
-            near = high[:, None, :] - spots[None]  # [m, K, 2]
-            outside = np.maximum(np.abs((near * along).sum(-1)) - half_length,
-                                 np.abs((near * across).sum(-1)) - half_width)
-            clearance = np.minimum(clearance, outside.min(0))
-    turns = (angles - finger_axis + np.pi / 2) % np.pi - np.pi / 2  # fingers close along a line: modulo pi
-    clear = fits & (clearance >= CLEARANCE)
-    if not clear.any():  # no clear grasp: the most clearance among those that fit
-        clear = fits & (clearance >= clearance[fits].max())
-    best = clear & (widths <= ROUND * widths[clear].min())
-    if (best & (np.abs(turns) <= MAX_TURN)).any():  # of equally good grasps, those the wrist turns to easily
-        best &= np.abs(turns) <= MAX_TURN
-    k = int(rng.choice(np.flatnonzero(best)))
-    return Grasp(turn=float(turns[k]), offset=spots[k], height=float(height - centre[2]))
 
 
 class PickPlace:

@@ -20,7 +20,7 @@ import numpy as np
 
 from corde_rl.data.dataset import episode_bounds
 from corde_rl.data.hdf5 import DEMO, _h5py
-from corde_rl.tasks.libero.suites import TaskSpec, suite_tasks
+from corde_rl.tasks.libero.suites import ENTITY_SLOTS, JOINT_SLOTS, N_TASKS, TaskSpec, suite_tasks
 
 
 def _words(text) -> str:
@@ -54,7 +54,6 @@ def task_of_file(path: Path, suite: str) -> TaskSpec:
 
 def write_libero_hdf5(dataset, folder: str | Path, suite: str) -> list[Path]:
     """Writes a LIBERO step dataset (with ``sim_state``) as LIBERO's files, one per task in ``folder``."""
-    from corde_rl.tasks.libero import ENTITY_SLOTS, JOINT_SLOTS
     from corde_rl.tasks.libero.scene import Scene
 
     if "sim_state" not in dataset.keys():
@@ -124,7 +123,6 @@ def libero_files(source: str | Path) -> list[Path]:
 def read_libero_hdf5(source: str | Path, suite: str) -> list[dict]:
     """LIBERO files (one, or a folder of them) of ``suite`` -> demonstrations (observation rebuilt from each
     step's recorded state, the task's one-hot appended; actions as recorded; task id from the file)."""
-    from corde_rl.tasks.libero import ENTITY_SLOTS, JOINT_SLOTS, N_TASKS
     from corde_rl.tasks.libero.scene import Scene
 
     h5py, demos = _h5py(), []

@@ -17,6 +17,11 @@ HORIZONS = {"libero_spatial": 220, "libero_object": 280, "libero_goal": 300, "li
 TITLES = {"libero_object": "LIBERO-Object", "libero_spatial": "LIBERO-Spatial", "libero_goal": "LIBERO-Goal",
           "libero_10": "LIBERO-10 (Long)"}
 N_INIT_STATES = 50
+N_TASKS = 10  # every suite
+# observation slots: goal entities (objects / regions) and articulated ones (drawers, stove, microwave) a
+# task's goal names at most, per suite (tests/tasks/test_libero.py checks them against the BDDL goals)
+ENTITY_SLOTS = {"libero_object": 2, "libero_spatial": 2, "libero_goal": 2, "libero_10": 4}
+JOINT_SLOTS = {"libero_object": 0, "libero_spatial": 0, "libero_goal": 2, "libero_10": 2}
 
 
 def require_libero():

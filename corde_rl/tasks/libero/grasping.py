@@ -1,0 +1,60 @@
+"""Where and how the fingers take an object: a grasp chosen from the object's hull and its neighbours."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+ROUND = 1.15     # closing directions within this factor of the narrowest are equally good (the choice is random)
+GRASP_WIDTH = 0.07  # the widest extent (m) the open fingers (8 cm apart) close across
+# seen from above, around the grasp point: (half length along the finger axis, half width across it, height above
+# the grip site) of the palm and of the fingers; a neighbour inside either footprint, and higher, is hit
+HAND_FOOTPRINTS = ((0.11, 0.04, 0.03), (0.055, 0.015, -0.01))
+CLEARANCE = 0.015   # metres the chosen footprints keep from every neighbour where possible
+RIM_INSET, RIM_DEPTH = 0.008, 0.02  # a rim grasp: in from the outer edge, down from the top (m)
+GRASP_DEPTH = 0.05  # a centred grasp: this far below the top, or 40% of the height for a short object (m)
+MAX_TURN = 1.1  # radians of wrist turn a grasp keeps within where it can (the arm stalls near its joint limits)
+
+
+@dataclass(frozen=True)
+class Grasp:
+    turn: float          # yaw (radians) from the current finger axis
+    offset: np.ndarray   # grasp point minus the object's position (x, y)
+    height: float        # grip-site height minus the object's position
+
+
+def choose_grasp(points: np.ndarray, obstacles: np.ndarray, *, centre: np.ndarray, finger_axis: float,
+                 rng: np.random.Generator) -> Grasp:
+    """A grasp of an object with hull corners ``points`` [n, 3] at ``centre`` among ``obstacles`` [m, 3] (the
+    other objects' corners). An object the fingers close across is grasped at its centre, across a side it
+    fits; a wider one (a bowl) by its rim, closing across the wall. Of the closing directions, those whose hand
+    footprints keep clear of taller neighbours; narrow sides first; equally good ones drawn at random."""
+    angles = np.linspace(0.0, 2 * np.pi, 72, endpoint=False)
+    along = np.stack([np.cos(angles), np.sin(angles)], 1)  # [K, 2] closing directions
+    across = np.stack([-along[:, 1], along[:, 0]], 1)
+    rel = points[:, :2] - centre[:2]
+    widths = np.ptp(rel @ along.T, axis=0)
+    top, bottom = points[:, 2].max(), points[:, 2].min()
+    if widths.min() <= GRASP_WIDTH:
+        spots = np.zeros((len(angles), 2))
+        height, fits = max(top - min(GRASP_DEPTH, 0.4 * (top - bottom)), bottom + 0.01), widths <= GRASP_WIDTH
+    else:  # by the rim, in from its outer edge
+        spots = along * ((rel @ along.T).max(0) - RIM_INSET)[:, None]
+        height, fits, widths = top - RIM_DEPTH, np.ones(len(angles), bool), np.zeros(len(angles))
+    clearance = np.full(len(angles), np.inf)
+    for half_length, half_width, rise in HAND_FOOTPRINTS:
+        high = obstacles[obstacles[:, 2] > height + rise, :2] - centre[:2]
+        if len(high):
+            near = high[:, None, :] - spots[None]  # [m, K, 2]
+            outside = np.maximum(np.abs((near * along).sum(-1)) - half_length,
+                                 np.abs((near * across).sum(-1)) - half_width)
+            clearance = np.minimum(clearance, outside.min(0))
+    turns = (angles - finger_axis + np.pi / 2) % np.pi - np.pi / 2  # fingers close along a line: modulo pi
+    clear = fits & (clearance >= CLEARANCE)
+    if not clear.any():  # no clear grasp: the most clearance among those that fit
+        clear = fits & (clearance >= clearance[fits].max())
+    best = clear & (widths <= ROUND * widths[clear].min())
+    if (best & (np.abs(turns) <= MAX_TURN)).any():  # of equally good grasps, those the wrist turns to easily
+        best &= np.abs(turns) <= MAX_TURN
+    k = int(rng.choice(np.flatnonzero(best)))
+    return Grasp(turn=float(turns[k]), offset=spots[k], height=float(height - centre[2]))

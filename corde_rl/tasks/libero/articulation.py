@@ -21,7 +21,7 @@ RANGES = {"turnon": "default_turnon_ranges", "turnoff": "default_turnoff_ranges"
 def articulated_joint(scene, name: str, predicate: str) -> tuple[int, float]:
     """(MuJoCo joint id, target value) of the joint behind goal entity ``name`` (a fixture, or a region on one)
     for ``predicate``: the middle of the range in which LIBERO's check holds."""
-    joints = scene._joints(name)
+    joints = scene.joints(name)
     if not joints:
         raise ValueError(f"LIBERO goal ({predicate} {name}): {name} has no joint")
     joint = scene.model.joint(joints[0]).id
@@ -35,7 +35,7 @@ def articulated_joint(scene, name: str, predicate: str) -> tuple[int, float]:
 
 def is_shut(scene, name: str) -> bool:
     """Whether goal entity ``name`` is a region inside a drawer (or door) that is not open."""
-    if name not in scene.inner.object_sites_dict or not scene._joints(name):
+    if name not in scene.inner.object_sites_dict or not scene.joints(name):
         return False
     try:
         joint, target = articulated_joint(scene, name, "open")

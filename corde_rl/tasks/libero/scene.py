@@ -53,14 +53,14 @@ class Scene:
         self._spec_state = mujoco.mjtState.mjSTATE_INTEGRATION
         self._state_size = mujoco.mj_stateSize(self.model, self._spec_state)
         self.entities = list(dict.fromkeys(name for pred in spec.goal for name in pred[1:]))
-        self.articulated = [name for name in self.entities if self._joints(name)]
+        self.articulated = [name for name in self.entities if self.joints(name)]
         if len(self.entities) > entity_slots or len(self.articulated) > joint_slots:
             raise ValueError(f"LIBERO {spec.suite} task {spec.index} names {len(self.entities)} goal entities and "
                              f"{len(self.articulated)} articulated ones: more than the suite's {entity_slots} / "
                              f"{joint_slots} observation slots")
         self._obs, self._geoms, self._resting = None, {}, None
 
-    def _joints(self, name: str) -> list[str]:
+    def joints(self, name: str) -> list[str]:
         inner = self.inner
         if name in inner.object_sites_dict:
             return list(getattr(inner.object_sites_dict[name], "joints", []) or [])
@@ -203,7 +203,7 @@ class Scene:
         return np.concatenate([self.entity_points(n) for n in others]) if others else np.zeros((0, 3))
 
     def joint_value(self, name: str) -> float:
-        return float(self.data.qpos[self.model.joint(self._joints(name)[0]).qposadr[0]])
+        return float(self.data.qpos[self.model.joint(self.joints(name)[0]).qposadr[0]])
 
     def robot_state(self) -> np.ndarray:
         o = self._obs

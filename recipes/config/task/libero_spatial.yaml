@@ -14,7 +14,7 @@ model:                # the task id enters as the observation's one-hot tail
   d_model: 128
   n_layers: 4
 optim:
-  steps: 8000
+  steps: 16000       # at 8000 LIBERO-Object's teacher loss still fell (0.026 to 0.013) as the LR reached 0; see docs/libero.md
 eval:
   n_episodes: 500     # 50 per task: each of LIBERO's 50 fixed initial states once
   workers: 2          # simulator-bound: one process per core

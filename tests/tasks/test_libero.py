@@ -220,3 +220,35 @@ def test_a_goal_without_a_primitive_is_named():
     with pytest.raises(NoDemonstrator, match="hinged door"):
         run_episode(scene, np.random.default_rng(0), max_steps=5, cfg=DEMO_DEFAULTS)
     scene.close()
+
+
+def test_an_object_the_open_drawer_would_cover_is_moved_aside_first():
+    """LIBERO-Goal "open the top drawer and put the bowl inside": where the opened drawer would hang over the bowl
+    (a hand coming down would hit it), the plan first moves the bowl to a free spot on the table, clear of the
+    opened drawer and of everything else, no farther from the arm; the simulator is left as it was."""
+    from corde_rl.tasks.libero.clearing import HAND_CLEAR, free_spot, opened_points, overhung, table_bounds
+    from corde_rl.tasks.libero.demonstrator import primitives, start_seed, with_openings
+
+    spec = suite_tasks("libero_goal")[3]
+    scene = Scene(spec, entity_slots=ENTITY_SLOTS["libero_goal"], joint_slots=JOINT_SLOTS["libero_goal"])
+    scene.reset_sampled(start_seed(0, 3, 2))
+    region, bowl = "wooden_cabinet_1_top_region", "akita_black_bowl_1"
+    state, shut = scene.flat_state(), scene.entity_points("wooden_cabinet_1")
+    drawer = opened_points(scene, region)
+    assert np.array_equal(scene.flat_state(), state)
+    assert not overhung(scene, bowl, shut) and overhung(scene, bowl, drawer)
+    home = scene.robot_state()[:3]
+    spot = free_spot(scene, bowl, avoid=drawer, home=home, rng=np.random.default_rng(0))
+    centre = scene.entity_pose(bowl)[0]
+    hull = scene.entity_points(bowl)
+    radius = np.linalg.norm(hull[:, :2] - centre[:2], axis=1).max()
+    others = np.concatenate([scene.obstacle_points(bowl), drawer])
+    others = others[others[:, 2] > hull[:, 2].min() + 0.005]
+    assert np.linalg.norm(others[:, :2] - spot[:2], axis=1).min() > radius + HAND_CLEAR
+    lower, upper = table_bounds(scene)
+    assert np.all(spot[:2] >= lower) and np.all(spot[:2] <= upper) and np.isclose(spot[2], hull[:, 2].min())
+    assert np.linalg.norm(spot[:2] - home[:2]) <= max(np.linalg.norm(centre[:2] - home[:2]), 0.25)
+    plan = with_openings(scene, primitives(spec.goal), home=home, rng=np.random.default_rng(0))
+    assert [k for k, _ in plan] == ["pick_place", "open", "pick_place"]
+    assert plan[0][1][0] == bowl and not isinstance(plan[0][1][1], str) and plan[2][1] == (bowl, region)
+    scene.close()

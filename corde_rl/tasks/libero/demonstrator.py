@@ -15,7 +15,9 @@ import numpy as np
 
 from corde_rl.tasks.base import NoDemonstrator
 from corde_rl.tasks.libero.articulation import Drawer, TurnKnob, is_shut
-from corde_rl.tasks.libero.control import STAGE_LIMIT, finger_axis, hold_orientation, orientation_error, towards, yawed
+from corde_rl.tasks.libero.clearing import free_spot, opened_points, overhung
+from corde_rl.tasks.libero.control import (FAR_OUT, STAGE_LIMIT, finger_axis, hold_orientation, orientation_error,
+                                           path_clearance, towards, transit, yawed)
 from corde_rl.tasks.libero.grasping import choose_grasp
 
 PICK_PLACE_STAGES = ("approach", "descend", "grasp", "lift", "carry", "lower", "release", "retreat")
@@ -60,20 +62,28 @@ def primitives(goal) -> list[tuple[str, tuple[str, ...]]]:
     return sorted(out, key=lambda p: p[0] == "close")
 
 
-def with_openings(scene, plan: list[tuple[str, tuple[str, ...]]]) -> list[tuple[str, tuple[str, ...]]]:
-    """``plan`` with an opening before each placement into a region of a drawer that is shut."""
+def with_openings(scene, plan: list[tuple[str, tuple]], *, home: np.ndarray, rng: np.random.Generator) -> list[tuple[str, tuple]]:
+    """``plan`` with an opening before each placement into a region of a drawer that is shut, and before that
+    opening, where the open drawer would hang over the object to place, a move of that object to a free spot
+    (its destination a position, not a name)."""
     out = []
     for kind, args in plan:
         if kind == "pick_place" and is_shut(scene, args[1]) and ("open", (args[1],)) not in out:
+            drawer = opened_points(scene, args[1])
+            spot = free_spot(scene, args[0], avoid=drawer, home=home, rng=rng) if overhung(
+                scene, args[0], drawer) else None
+            if spot is not None:
+                out.append(("pick_place", (args[0], spot)))
             out.append(("open", (args[1],)))
         out.append((kind, args))
     return out
 
 
-def make_primitive(scene, kind: str, *, args: tuple[str, ...], style: "Style", down: np.ndarray):
-    """``kind``'s primitive on ``args``; ``down``: the gripper's orientation pointing down (the episode's start)."""
+def make_primitive(scene, kind: str, *, args: tuple[str, ...], style: "Style", down: np.ndarray, home: np.ndarray):
+    """``kind``'s primitive on ``args``; ``down`` and ``home``: the gripper's orientation (pointing down) and
+    position at the episode's start."""
     if kind == "pick_place":
-        return PickPlace(scene, args[0], destination=args[1], style=style, down=down)
+        return PickPlace(scene, args[0], destination=args[1], style=style, down=down, home=home)
     kind_class = TurnKnob if kind in ("turnon", "turnoff") else Drawer
     return kind_class(scene, args[0], style=style, down=down, predicate=kind)
 
@@ -85,11 +95,12 @@ class PickPlace:
     stages = PICK_PLACE_STAGES
     holding = ("grasp", "lift", "carry", "lower")  # stages with the gripper closed (kept closed in a pause)
 
-    def __init__(self, scene, obj: str, *, destination: str, style: Style, down: np.ndarray):
-        self.scene, self.obj, self.dest, self.style, self.down = scene, obj, destination, style, down
+    def __init__(self, scene, obj: str, *, destination: str | np.ndarray, style: Style, down: np.ndarray,
+                 home: np.ndarray):
+        self.scene, self.obj, self.dest, self.style, self.down, self.home = scene, obj, destination, style, down, home
         self.stage, self.timer, self.lift_z, self.in_stage, self.last_eef = 0, 0, None, 0, None
         self.wanted, self.top_z, self.grasp, self.held, self.release_z = None, None, None, None, None
-        self.chosen_at = None
+        self.chosen_at, self.backing, self.entry = None, None, None
 
     def orientation(self, current_xyzw: np.ndarray) -> np.ndarray:
         """The gripper orientation this primitive holds, chosen from the object's shape and its neighbours at its
@@ -104,33 +115,53 @@ class PickPlace:
                                       finger_axis=finger_axis(self.down), rng=self.style.rng)
             jitter = self.style.yaw_jitter
             self.wanted = yawed(self.down, self.grasp.turn + float(self.style.rng.uniform(-jitter, jitter)))
-        return self.wanted
+        if self.backing is None:  # a large turn far out (after a drawer) twists a stretched arm: it waits
+            far = np.linalg.norm(self.home[:2] - self.scene.robot_state()[:2]) > FAR_OUT
+            self.backing = bool(far and np.linalg.norm(orientation_error(current_xyzw, self.wanted)) > 0.3)
+            self.entry = current_xyzw.copy()
+        return self.entry if self.backing else self.wanted
 
     def done(self) -> bool:
         return self.stage >= len(self.stages)
 
+    def destination(self) -> np.ndarray:
+        """Where the object goes: a goal object's or region's position, or a spot on the table."""
+        return self.scene.entity_pose(self.dest)[0] if isinstance(self.dest, str) else self.dest
+
     def release_height(self, eef: np.ndarray, obj: np.ndarray, dest: np.ndarray) -> float:
         """The grip height at which the held object's bottom is just above the destination (an object's top,
-        a region's site)."""
+        a region's site, a spot)."""
         below = eef[2] - self.scene.entity_points(self.obj)[:, 2].min()  # grip site over the object's bottom
-        if self.dest in self.scene.inner.obj_body_id:
+        if isinstance(self.dest, str) and self.dest in self.scene.inner.obj_body_id:
             surface = self.scene.entity_points(self.dest)[:, 2].max()
             return float(surface + RELEASE_GAP + below)
         return float(dest[2] + RELEASE_GAP + below)
+
+    def aside_z(self, eef: np.ndarray, obj: np.ndarray, spot: np.ndarray) -> float:
+        """The carry height moving the object aside to ``spot``: its bottom clear of what stands between."""
+        below = eef[2] - self.scene.entity_points(self.obj)[:, 2].min()
+        return max(eef[2] + 0.05, path_clearance(self.scene.obstacle_points(self.obj), obj, spot) + below + 0.02)
 
     def act(self, eef: np.ndarray) -> tuple[np.ndarray, float]:
         """(position action [3], gripper) for this step; advances the stage when its target is reached."""
         s = self.style
         obj, _ = self.scene.entity_pose(self.obj)
-        dest, _ = self.scene.entity_pose(self.dest)
+        dest = self.destination()
         top = obj[2] + self.top_z
         turn_left = np.linalg.norm(orientation_error(self.scene.robot_state()[3:7], self.wanted))
         name = self.stages[self.stage]
         grip, reached = -1.0, False
         spot = obj + s.offset + np.r_[self.grasp.offset, 0.0]
         if name == "approach":  # a large turn first (after a primitive that pointed the fingers elsewhere)
-            target = np.array([spot[0], spot[1], top + s.hover]) if turn_left < 0.3 else eef
-            reached = np.linalg.norm(target - eef) < 0.01 and turn_left < 0.05
+            hover = np.array([spot[0], spot[1], top + s.hover])
+            if self.backing:  # far out and turned away: back toward the start first, turning only there
+                target = np.r_[self.home[:2], eef[2]]
+                self.backing = np.linalg.norm(self.home[:2] - eef[:2]) > FAR_OUT / 2
+            elif turn_left < 0.3:
+                target = transit(eef, hover, self.scene.obstacle_points(self.obj), self.home)
+            else:
+                target = eef
+            reached = np.linalg.norm(hover - eef) < 0.01 and turn_left < 0.05
         elif name == "descend":
             target = np.array([spot[0], spot[1], obj[2] + self.grasp.height])
             reached = np.linalg.norm(target - eef) < 0.008
@@ -151,8 +182,8 @@ class PickPlace:
             target = eef
             self.timer += 1
             reached = self.timer > 6
-        else:  # retreat
-            target = np.array([eef[0], eef[1], self.lift_z])
+        else:  # retreat (from a spot moved to on the way: only clear of the object)
+            target = np.array([eef[0], eef[1], self.lift_z if isinstance(self.dest, str) else self.release_z + 0.06])
             reached = abs(target[2] - eef[2]) < 0.02
         self.in_stage += 1
         moved = np.linalg.norm(eef - self.last_eef) if self.last_eef is not None else np.inf
@@ -160,7 +191,7 @@ class PickPlace:
         stalled = name in ("descend", "lower") and self.in_stage > 5 and moved < 5e-4  # blocked by contact
         if reached or stalled or self.in_stage > STAGE_LIMIT:
             if name == "grasp":
-                self.lift_z = max(eef[2] + 0.1, dest[2] + 0.2)
+                self.lift_z = max(eef[2] + 0.1, dest[2] + 0.2) if isinstance(self.dest, str) else self.aside_z(eef, obj, dest)
                 self.held, self.release_z = eef[:2] - obj[:2], self.release_height(eef, obj, dest)
             self.stage, self.timer, self.in_stage = self.stage + 1, 0, 0
         return towards(eef, target, s.gain), grip
@@ -171,9 +202,10 @@ def run_episode(scene, rng: np.random.Generator, *, max_steps: int, cfg: dict) -
     the stage index [T] (phase; ``stage_names`` names them), the simulator's state before each step [T, S] (``sim_state``, LIBERO's
     ``states``) and whether LIBERO's check passed."""
     style = Style.draw(rng, cfg)
-    kinds = with_openings(scene, primitives(scene.spec.goal))
-    down = scene.robot_state()[3:7].copy()  # LIBERO's starts point the gripper down
-    plan = [make_primitive(scene, kind, args=args, style=style, down=down) for kind, args in kinds]
+    start = scene.robot_state()
+    down, home = start[3:7].copy(), start[:3].copy()  # LIBERO's starts point the gripper down
+    kinds = with_openings(scene, primitives(scene.spec.goal), home=home, rng=rng)
+    plan = [make_primitive(scene, kind, args=args, style=style, down=down, home=home) for kind, args in kinds]
     stage_names = [f"{kind} {stage}" for (kind, _), primitive in zip(kinds, plan) for stage in primitive.stages]
     features, actions, phases, states = [], [], [], []
     offset, pause = 0, 0

@@ -47,3 +47,18 @@ def test_a_wide_bowl_is_grasped_by_its_rim_away_from_a_neighbour():
         assert g.offset[0] > -0.03  # never the side facing the wall (the palm would hit it)
         radial = np.arctan2(g.offset[1], g.offset[0])
         assert abs(np.sin(closing_angle(g, 0.0) - radial)) < 0.1  # closing across the wall of the rim
+
+
+def test_a_bottle_is_grasped_by_its_neck_within_the_palms_reach_of_its_top():
+    """A thin top (a neck) is taken just below it: deeper, the palm would land on the top and slide off; a wide
+    top of the same height is taken 5 cm down (the palm may rest on it)."""
+    from corde_rl.tasks.libero.grasping import GRASP_DEPTH, PALM_REACH
+
+    body = box([0, 0, 0.03], [0.02, 0.02, 0.03])
+    neck = box([0, 0, 0.11], [0.005, 0.005, 0.05])  # 1 cm thick, top at 16 cm
+    bottle = np.concatenate([body, neck])
+    g = choose_grasp(bottle, np.zeros((0, 3)), centre=np.zeros(3), finger_axis=0.0, rng=np.random.default_rng(0))
+    assert np.isclose(g.height, 0.16 - PALM_REACH)
+    can = box([0, 0, 0.08], [0.02, 0.02, 0.08])
+    g = choose_grasp(can, np.zeros((0, 3)), centre=np.zeros(3), finger_axis=0.0, rng=np.random.default_rng(0))
+    assert np.isclose(g.height, 0.16 - GRASP_DEPTH)

@@ -22,6 +22,7 @@ from corde_rl.tasks.libero.grasping import choose_grasp
 
 PICK_PLACE_STAGES = ("approach", "descend", "grasp", "lift", "carry", "lower", "release", "retreat")
 RELEASE_GAP = 0.015  # the held object's bottom over the destination's top when it is let go (m)
+CARRY_GAP = 0.03  # the held object's bottom over the highest thing near its way when carried (m)
 DEMO_DEFAULTS = {"speed": [0.7, 1.0], "hover": [0.06, 0.10], "offset": 0.006, "pause_prob": 0.01, "pause_max": 4,
                  "yaw_jitter": 0.1}
 
@@ -137,10 +138,13 @@ class PickPlace:
             return float(surface + RELEASE_GAP + below)
         return float(dest[2] + RELEASE_GAP + below)
 
-    def aside_z(self, eef: np.ndarray, obj: np.ndarray, spot: np.ndarray) -> float:
-        """The carry height moving the object aside to ``spot``: its bottom clear of what stands between."""
+    def carry_z(self, eef: np.ndarray, obj: np.ndarray, dest: np.ndarray) -> float:
+        """The grip height to carry the object at: to a goal, 20 cm over the destination (over a basket's rim);
+        aside to a spot, only ``CARRY_GAP`` between its bottom and what stands near the way."""
+        if isinstance(self.dest, str):
+            return max(eef[2] + 0.1, dest[2] + 0.2)
         below = eef[2] - self.scene.entity_points(self.obj)[:, 2].min()
-        return max(eef[2] + 0.05, path_clearance(self.scene.obstacle_points(self.obj), obj, spot) + below + 0.02)
+        return max(eef[2] + 0.05, path_clearance(self.scene.obstacle_points(self.obj), obj, dest) + below + CARRY_GAP)
 
     def act(self, eef: np.ndarray) -> tuple[np.ndarray, float]:
         """(position action [3], gripper) for this step; advances the stage when its target is reached."""
@@ -188,10 +192,11 @@ class PickPlace:
         self.in_stage += 1
         moved = np.linalg.norm(eef - self.last_eef) if self.last_eef is not None else np.inf
         self.last_eef = eef.copy()
-        stalled = name in ("descend", "lower") and self.in_stage > 5 and moved < 5e-4  # blocked by contact
+        stalled = (name in ("descend", "lower") and self.in_stage > 5 or name == "carry" and self.in_stage > 10) and (
+            moved < 5e-4)  # blocked by contact, or carrying at the edge of reach (lower from there)
         if reached or stalled or self.in_stage > STAGE_LIMIT:
             if name == "grasp":
-                self.lift_z = max(eef[2] + 0.1, dest[2] + 0.2) if isinstance(self.dest, str) else self.aside_z(eef, obj, dest)
+                self.lift_z = self.carry_z(eef, obj, dest)
                 self.held, self.release_z = eef[:2] - obj[:2], self.release_height(eef, obj, dest)
             self.stage, self.timer, self.in_stage = self.stage + 1, 0, 0
         return towards(eef, target, s.gain), grip

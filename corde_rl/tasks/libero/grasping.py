@@ -9,10 +9,12 @@ ROUND = 1.15     # closing directions within this factor of the narrowest are eq
 GRASP_WIDTH = 0.07  # the widest extent (m) the open fingers (8 cm apart) close across
 # seen from above, around the grasp point: (half length along the finger axis, half width across it, height above
 # the grip site) of the palm and of the fingers; a neighbour inside either footprint, and higher, is hit
-HAND_FOOTPRINTS = ((0.11, 0.04, 0.03), (0.055, 0.015, -0.01))
+HAND_FOOTPRINTS = ((0.11, 0.04, 0.03), (0.055, 0.015, -0.02))
 CLEARANCE = 0.015   # metres the chosen footprints keep from every neighbour where possible
 RIM_INSET, RIM_DEPTH = 0.008, 0.02  # a rim grasp: in from the outer edge, down from the top (m)
 GRASP_DEPTH = 0.05  # a centred grasp: this far below the top, or 40% of the height for a short object (m)
+PALM_REACH = 0.03  # a grasp at most this far below a thin top (the palm sits 3.5 cm above the grip site)
+THIN_TOP = 0.025  # metres: a top narrower than this every way is a neck the palm cannot press on
 MAX_TURN = 1.1  # radians of wrist turn a grasp keeps within where it can (the arm stalls near its joint limits)
 
 
@@ -37,7 +39,11 @@ def choose_grasp(points: np.ndarray, obstacles: np.ndarray, *, centre: np.ndarra
     top, bottom = points[:, 2].max(), points[:, 2].min()
     if widths.min() <= GRASP_WIDTH:
         spots = np.zeros((len(angles), 2))
-        height, fits = max(top - min(GRASP_DEPTH, 0.4 * (top - bottom)), bottom + 0.01), widths <= GRASP_WIDTH
+        depth = min(GRASP_DEPTH, 0.4 * (top - bottom))
+        cap = rel[points[:, 2] > top - 0.01]
+        if np.ptp(cap @ along.T, axis=0).max() < THIN_TOP:  # a bottle's neck: the palm would slide off its top
+            depth = min(depth, PALM_REACH)
+        height, fits = max(top - depth, bottom + 0.01), widths <= GRASP_WIDTH
     else:  # by the rim, in from its outer edge
         spots = along * ((rel @ along.T).max(0) - RIM_INSET)[:, None]
         height, fits, widths = top - RIM_DEPTH, np.ones(len(angles), bool), np.zeros(len(angles))

@@ -1,7 +1,7 @@
 """The LIBERO demonstrator's grasp choice on constructed shapes (no simulator)."""
 import numpy as np
 
-from corde_rl.tasks.libero.grasping import GRASP_WIDTH, RIM_INSET, choose_grasp
+from corde_rl.tasks.libero.grasping import GRASP_WIDTH, HAND_FOOTPRINTS, RIM_INSET, choose_grasp
 from corde_rl.tasks.libero.scene import box_points
 
 
@@ -62,3 +62,28 @@ def test_a_bottle_is_grasped_by_its_neck_within_the_palms_reach_of_its_top():
     can = box([0, 0, 0.08], [0.02, 0.02, 0.08])
     g = choose_grasp(can, np.zeros((0, 3)), centre=np.zeros(3), finger_axis=0.0, rng=np.random.default_rng(0))
     assert np.isclose(g.height, 0.16 - GRASP_DEPTH)
+
+
+def test_a_pot_too_wide_for_the_fingers_is_taken_by_its_handle_and_a_bowl_by_its_rim():
+    """A moka pot (a 7.6 cm body of wall parts, a thin handle standing out on one side) is grasped across the
+    handle, at its middle, high enough for the palm to pass over the body; a bowl's parts are all walls at one
+    radius: no handle, so its rim."""
+    walls = [box([0.038 * np.cos(a), 0.038 * np.sin(a), 0.07], [0.006, 0.006, 0.07])
+             for a in np.linspace(0, 2 * np.pi, 8, endpoint=False)]
+    handle = box([0.0, -0.065, 0.10], [0.006, 0.015, 0.04])  # 1.2 cm thick along x, 8 cm tall, top at 14 cm
+    pot = walls + [handle]
+    g = choose_grasp(np.concatenate(pot), np.zeros((0, 3)), centre=np.zeros(3), finger_axis=0.3,
+                     rng=np.random.default_rng(0), parts=pot)
+    assert np.allclose(g.offset, [0.0, -0.065], atol=1e-9)
+    assert abs(np.cos(closing_angle(g, 0.3))) > 0.99  # closes along x, across the handle's 1.2 cm
+    assert np.isclose(g.height, 0.125)  # 1.5 cm below the handle's top
+    assert g.height + HAND_FOOTPRINTS[0][2] > 0.14  # the palm above the body's top
+    low = box([0.0, -0.065, 0.05], [0.006, 0.015, 0.03])  # a handle whose top is 6 cm below the body's
+    g = choose_grasp(np.concatenate(walls + [low]), np.zeros((0, 3)), centre=np.zeros(3), finger_axis=0.3,
+                     rng=np.random.default_rng(0), parts=walls + [low])
+    assert not np.allclose(g.offset, [0.0, -0.065])  # out of the palm's reach: by the rim instead
+    bowl = [box([0.05 * np.cos(a), 0.05 * np.sin(a), 0.025], [0.004, 0.004, 0.025])
+            for a in np.linspace(0, 2 * np.pi, 24, endpoint=False)]
+    g = choose_grasp(np.concatenate(bowl), np.zeros((0, 3)), centre=np.zeros(3), finger_axis=0.0,
+                     rng=np.random.default_rng(0), parts=bowl)
+    assert np.isclose(np.linalg.norm(g.offset), 0.054 - RIM_INSET, atol=0.004)

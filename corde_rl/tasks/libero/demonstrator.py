@@ -113,7 +113,8 @@ class PickPlace:
             points = self.scene.entity_points(self.obj)
             self.top_z = points[:, 2].max() - centre[2]
             self.grasp = choose_grasp(points, self.scene.obstacle_points(self.obj), centre=centre + self.style.offset,
-                                      finger_axis=finger_axis(self.down), rng=self.style.rng)
+                                      finger_axis=finger_axis(self.down), rng=self.style.rng,
+                                      parts=self.scene.entity_parts(self.obj))
             jitter = self.style.yaw_jitter
             self.wanted = yawed(self.down, self.grasp.turn + float(self.style.rng.uniform(-jitter, jitter)))
         if self.backing is None:  # a large turn far out (after a drawer) twists a stretched arm: it waits

@@ -15,6 +15,7 @@ RIM_INSET, RIM_DEPTH = 0.008, 0.02  # a rim grasp: in from the outer edge, down 
 GRASP_DEPTH = 0.05  # a centred grasp: this far below the top, or 40% of the height for a short object (m)
 PALM_REACH = 0.03  # a grasp at most this far below a thin top (the palm sits 3.5 cm above the grip site)
 THIN_TOP = 0.025  # metres: a top narrower than this every way is a neck the palm cannot press on
+HANDLE_OUT, HANDLE_WIDTH = 1.4, 0.03  # a handle reaches this many times the body's radius out, this thin (m)
 MAX_TURN = 1.1  # radians of wrist turn a grasp keeps within where it can (the arm stalls near its joint limits)
 
 
@@ -25,12 +26,42 @@ class Grasp:
     height: float        # grip-site height minus the object's position
 
 
+def handle_grasp(parts: list[np.ndarray], *, centre: np.ndarray, finger_axis: float,
+                 rng: np.random.Generator) -> Grasp | None:
+    """A grasp across a handle: the tallest of the thin parts that stand out well beyond the object's body (a moka
+    pot's handle; a bowl's walls all lie at one radius and stand out of nothing), at its middle, closing across its
+    narrow side, high enough that the palm passes over the body. None where the object has no such part."""
+    outer = np.array([np.linalg.norm(p[:, :2] - centre[:2], axis=1).max() for p in parts])
+    body = np.median(outer)
+    angles = np.linspace(0.0, np.pi, 36, endpoint=False)
+    along = np.stack([np.cos(angles), np.sin(angles)], 1)
+    handles = [p for p, r in zip(parts, outer) if r > HANDLE_OUT * body and np.ptp(p[:, :2] @ along.T, axis=0).min()
+               <= HANDLE_WIDTH and np.ptp(p[:, 2]) >= 0.02]
+    if not handles:
+        return None
+    handle = max(handles, key=lambda p: np.ptp(p[:, 2]))
+    widths = np.ptp(handle[:, :2] @ along.T, axis=0)
+    k = int(rng.choice(np.flatnonzero(widths <= ROUND * widths.min())))
+    spot = handle[:, :2].mean(0)
+    rest = np.concatenate([p for p in parts if p is not handle])
+    across = np.array([-along[k, 1], along[k, 0]])
+    rel = rest[:, :2] - spot
+    under_palm = (np.abs(rel @ along[k]) < HAND_FOOTPRINTS[0][0]) & (np.abs(rel @ across) < HAND_FOOTPRINTS[0][1])
+    palm_floor = rest[under_palm, 2].max() - HAND_FOOTPRINTS[0][2] + 0.005 if under_palm.any() else -np.inf
+    height = max(handle[:, 2].max() - 0.015, handle[:, 2].min() + 0.015, palm_floor)
+    if height > handle[:, 2].max() - 0.005:  # the body stands too high over the handle for the palm
+        return None
+    turn = (angles[k] - finger_axis + np.pi / 2) % np.pi - np.pi / 2
+    return Grasp(turn=float(turn), offset=spot - centre[:2], height=float(height - centre[2]))
+
+
 def choose_grasp(points: np.ndarray, obstacles: np.ndarray, *, centre: np.ndarray, finger_axis: float,
-                 rng: np.random.Generator) -> Grasp:
+                 rng: np.random.Generator, parts: list[np.ndarray] | None = None) -> Grasp:
     """A grasp of an object with hull corners ``points`` [n, 3] at ``centre`` among ``obstacles`` [m, 3] (the
     other objects' corners). An object the fingers close across is grasped at its centre, across a side it
     fits; a wider one (a bowl) by its rim, closing across the wall. Of the closing directions, those whose hand
-    footprints keep clear of taller neighbours; narrow sides first; equally good ones drawn at random."""
+    footprints keep clear of taller neighbours; narrow sides first; equally good ones drawn at random. With the
+    object's ``parts`` (per collision geom), a wide object with a handle is taken by it (``handle_grasp``)."""
     angles = np.linspace(0.0, 2 * np.pi, 72, endpoint=False)
     along = np.stack([np.cos(angles), np.sin(angles)], 1)  # [K, 2] closing directions
     across = np.stack([-along[:, 1], along[:, 0]], 1)
@@ -44,7 +75,10 @@ def choose_grasp(points: np.ndarray, obstacles: np.ndarray, *, centre: np.ndarra
         if np.ptp(cap @ along.T, axis=0).max() < THIN_TOP:  # a bottle's neck: the palm would slide off its top
             depth = min(depth, PALM_REACH)
         height, fits = max(top - depth, bottom + 0.01), widths <= GRASP_WIDTH
-    else:  # by the rim, in from its outer edge
+    else:  # by a handle (given the object's parts), or by the rim, in from its outer edge
+        handle = handle_grasp(parts, centre=centre, finger_axis=finger_axis, rng=rng) if parts else None
+        if handle is not None:
+            return handle
         spots = along * ((rel @ along.T).max(0) - RIM_INSET)[:, None]
         height, fits, widths = top - RIM_DEPTH, np.ones(len(angles), bool), np.zeros(len(angles))
     clearance = np.full(len(angles), np.inf)

@@ -181,8 +181,16 @@ class Scene:
         """World points [n, 3] over the boxes bounding an object's collision geoms (its extent and shape)."""
         return self.body_points(self.inner.obj_body_id[name])
 
+    def entity_parts(self, name: str) -> list[np.ndarray]:
+        """``entity_points`` per collision geom (a pot's body walls, its handle, its spout)."""
+        return self.body_parts(self.inner.obj_body_id[name])
+
     def body_points(self, root: int) -> np.ndarray:
         """``entity_points`` of the MuJoCo body ``root`` and the bodies under it (a drawer, a knob)."""
+        return np.concatenate(self.body_parts(root))
+
+    def body_parts(self, root: int) -> list[np.ndarray]:
+        """``body_points`` per collision geom."""
         if root not in self._geoms:
             m = self.model
 
@@ -194,8 +202,8 @@ class Scene:
             self._geoms[root] = [g for g in range(m.ngeom) if under_root(m.geom_bodyid[g])
                                  and (m.geom_contype[g] or m.geom_conaffinity[g])]
         m, d = self.model, self.data
-        return np.concatenate([d.geom_xpos[g] + (m.geom_aabb[g][:3] + box_points(m.geom_aabb[g][3:]))
-                               @ d.geom_xmat[g].reshape(3, 3).T for g in self._geoms[root]])
+        return [d.geom_xpos[g] + (m.geom_aabb[g][:3] + box_points(m.geom_aabb[g][3:])) @ d.geom_xmat[g].reshape(3, 3).T
+                for g in self._geoms[root]]
 
     def obstacle_points(self, name: str) -> np.ndarray:
         """``entity_points`` of every object and fixture but ``name`` (what a hand reaching for it may hit)."""

@@ -23,6 +23,7 @@ from corde_rl.tasks.libero.grasping import choose_grasp
 PICK_PLACE_STAGES = ("approach", "descend", "grasp", "lift", "carry", "lower", "release", "retreat")
 RELEASE_GAP = 0.015  # the held object's bottom over the destination's top when it is let go (m)
 CARRY_GAP = 0.03  # the held object's bottom over the highest thing near its way when carried (m)
+SHARED_SPACING = 0.08  # metres between objects placed side by side on one region
 DEMO_DEFAULTS = {"speed": [0.7, 1.0], "hover": [0.06, 0.10], "offset": 0.006, "pause_prob": 0.01, "pause_max": 4,
                  "yaw_jitter": 0.1}
 
@@ -49,8 +50,9 @@ class Style:
 
 
 def primitives(goal) -> list[tuple[str, tuple[str, ...]]]:
-    """The goal's predicates as (primitive, arguments), in the BDDL's order, a closing one after the others (a
-    drawer or door is shut once what goes inside is in)."""
+    """The goal's predicates as (primitive, arguments), in the BDDL's order but a knob's turn first (the stove's
+    knob is reached before pots stand on the stove) and a closing one last (a drawer or door is shut once what
+    goes inside is in)."""
     out = []
     for pred in goal:
         name = pred[0].lower()
@@ -60,7 +62,29 @@ def primitives(goal) -> list[tuple[str, tuple[str, ...]]]:
             out.append((name, tuple(pred[1:])))
         else:
             raise NoDemonstrator(f"no scripted primitive for the goal predicate {pred} yet")
-    return sorted(out, key=lambda p: p[0] == "close")
+    return sorted(out, key=lambda p: {"turnon": 0, "turnoff": 0, "close": 2}.get(p[0], 1))
+
+
+def spread_on_shared(scene, plan: list[tuple[str, tuple]]) -> list[tuple[str, tuple]]:
+    """``plan`` with the objects placed on one region given places side by side along the region's longer side
+    (a third argument: the offset from the region's centre, world frame); both moka pots at the centre of one
+    burner would knock each other over."""
+    shared = {}
+    for kind, args in plan:
+        if kind == "pick_place" and args[1] in scene.inner.object_sites_dict:
+            shared.setdefault(args[1], []).append(args[0])
+    out = []
+    for kind, args in plan:
+        objects = shared.get(args[1], []) if kind == "pick_place" else []
+        if len(objects) > 1:
+            region = scene.inner.object_sites_dict[args[1]]
+            frame = np.array(scene.inner.sim.data.get_site_xmat(args[1])).reshape(3, 3)
+            axis = int(np.argmax(np.abs(region.size[:2])))
+            half = abs(float(region.size[axis]))
+            step = min(SHARED_SPACING, 1.6 * half / len(objects))
+            args = args + (frame[:, axis] * step * (objects.index(args[0]) - (len(objects) - 1) / 2),)
+        out.append((kind, args))
+    return out
 
 
 def with_openings(scene, plan: list[tuple[str, tuple]], *, home: np.ndarray, rng: np.random.Generator) -> list[tuple[str, tuple]]:
@@ -84,7 +108,8 @@ def make_primitive(scene, kind: str, *, args: tuple[str, ...], style: "Style", d
     """``kind``'s primitive on ``args``; ``down`` and ``home``: the gripper's orientation (pointing down) and
     position at the episode's start."""
     if kind == "pick_place":
-        return PickPlace(scene, args[0], destination=args[1], style=style, down=down, home=home)
+        return PickPlace(scene, args[0], destination=args[1], style=style, down=down, home=home,
+                         offset=args[2] if len(args) > 2 else None)
     kind_class = TurnKnob if kind in ("turnon", "turnoff") else Drawer
     return kind_class(scene, args[0], style=style, down=down, predicate=kind)
 
@@ -97,8 +122,9 @@ class PickPlace:
     holding = ("grasp", "lift", "carry", "lower")  # stages with the gripper closed (kept closed in a pause)
 
     def __init__(self, scene, obj: str, *, destination: str | np.ndarray, style: Style, down: np.ndarray,
-                 home: np.ndarray):
+                 home: np.ndarray, offset: np.ndarray | None = None):
         self.scene, self.obj, self.dest, self.style, self.down, self.home = scene, obj, destination, style, down, home
+        self.dest_offset = np.zeros(3) if offset is None else np.asarray(offset, dtype=float)
         self.stage, self.timer, self.lift_z, self.in_stage, self.last_eef = 0, 0, None, 0, None
         self.wanted, self.top_z, self.grasp, self.held, self.release_z = None, None, None, None, None
         self.chosen_at, self.backing, self.entry = None, None, None
@@ -128,7 +154,7 @@ class PickPlace:
 
     def destination(self) -> np.ndarray:
         """Where the object goes: a goal object's or region's position, or a spot on the table."""
-        return self.scene.entity_pose(self.dest)[0] if isinstance(self.dest, str) else self.dest
+        return (self.scene.entity_pose(self.dest)[0] + self.dest_offset) if isinstance(self.dest, str) else self.dest
 
     def release_height(self, eef: np.ndarray, obj: np.ndarray, dest: np.ndarray) -> float:
         """The grip height at which the held object's bottom is just above the destination (an object's top,
@@ -210,7 +236,7 @@ def run_episode(scene, rng: np.random.Generator, *, max_steps: int, cfg: dict) -
     style = Style.draw(rng, cfg)
     start = scene.robot_state()
     down, home = start[3:7].copy(), start[:3].copy()  # LIBERO's starts point the gripper down
-    kinds = with_openings(scene, primitives(scene.spec.goal), home=home, rng=rng)
+    kinds = with_openings(scene, spread_on_shared(scene, primitives(scene.spec.goal)), home=home, rng=rng)
     plan = [make_primitive(scene, kind, args=args, style=style, down=down, home=home) for kind, args in kinds]
     stage_names = [f"{kind} {stage}" for (kind, _), primitive in zip(kinds, plan) for stage in primitive.stages]
     features, actions, phases, states = [], [], [], []

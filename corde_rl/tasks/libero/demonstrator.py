@@ -206,9 +206,9 @@ class PickPlace:
         elif name == "carry":
             target, grip = np.array([dest[0] + self.held[0], dest[1] + self.held[1], self.lift_z]), 1.0
             reached = np.linalg.norm(target[:2] - eef[:2]) < 0.01
-        elif name == "lower":
-            target, grip = np.array([dest[0] + self.held[0], dest[1] + self.held[1], self.release_z]), 1.0
-            reached = abs(target[2] - eef[2]) < 0.01
+        elif name == "lower":  # the object itself onto the destination, however it has slipped in the hand
+            target, grip = np.array([eef[0] + dest[0] - obj[0], eef[1] + dest[1] - obj[1], self.release_z]), 1.0
+            reached = abs(target[2] - eef[2]) < 0.01 and np.linalg.norm(dest[:2] - obj[:2]) < 0.01
         elif name == "release":
             target = eef
             self.timer += 1

@@ -23,7 +23,7 @@ from corde_rl.tasks.libero.grasping import choose_grasp
 PICK_PLACE_STAGES = ("approach", "descend", "grasp", "lift", "carry", "lower", "release", "retreat")
 RELEASE_GAP = 0.015  # the held object's bottom over the destination's top when it is let go (m)
 CARRY_GAP = 0.03  # the held object's bottom over the highest thing near its way when carried (m)
-SHARED_SPACING = 0.08  # metres between objects placed side by side on one region
+SHARED_SPACING = 0.10  # metres between objects placed side by side on one region (two 7.6 cm moka pots)
 DEMO_DEFAULTS = {"speed": [0.7, 1.0], "hover": [0.06, 0.10], "offset": 0.006, "pause_prob": 0.01, "pause_max": 4,
                  "yaw_jitter": 0.1}
 
@@ -81,7 +81,7 @@ def spread_on_shared(scene, plan: list[tuple[str, tuple]]) -> list[tuple[str, tu
             frame = np.array(scene.inner.sim.data.get_site_xmat(args[1])).reshape(3, 3)
             axis = int(np.argmax(np.abs(region.size[:2])))
             half = abs(float(region.size[axis]))
-            step = min(SHARED_SPACING, 1.6 * half / len(objects))
+            step = min(SHARED_SPACING, 1.8 * half / (len(objects) - 1))  # the outer ones' centres within 90 %
             args = args + (frame[:, axis] * step * (objects.index(args[0]) - (len(objects) - 1) / 2),)
         out.append((kind, args))
     return out
@@ -208,7 +208,7 @@ class PickPlace:
             reached = np.linalg.norm(target[:2] - eef[:2]) < 0.01
         elif name == "lower":  # the object itself onto the destination, however it has slipped in the hand
             target, grip = np.array([eef[0] + dest[0] - obj[0], eef[1] + dest[1] - obj[1], self.release_z]), 1.0
-            reached = abs(target[2] - eef[2]) < 0.01 and np.linalg.norm(dest[:2] - obj[:2]) < 0.01
+            reached = abs(target[2] - eef[2]) < 0.01
         elif name == "release":
             target = eef
             self.timer += 1

@@ -256,9 +256,10 @@ def test_an_object_the_open_drawer_would_cover_is_moved_aside_first():
 
 def test_a_knob_is_turned_first_and_objects_sharing_a_region_are_placed_side_by_side():
     """LIBERO-10 "put both moka pots on the stove" (and turn it on): the knob first, before the pots stand by it;
-    the two pots get places along the burner's longer side, symmetric about its centre, 10 cm apart (or 1.8
-    times the region's half-size where that is less), both inside the region LIBERO's check accepts."""
-    from corde_rl.tasks.libero.demonstrator import SHARED_SPACING, primitives, spread_on_shared
+    the two pots get places along the burner's longer side, symmetric about its centre, their narrowest widths
+    and a gap apart (or 1.8 times the region's half-size where that is less), inside the region LIBERO's check
+    accepts."""
+    from corde_rl.tasks.libero.demonstrator import SHARED_GAP, narrowest_width, primitives, spread_on_shared
 
     spec = suite_tasks("libero_10")[8]
     scene = Scene(spec, entity_slots=ENTITY_SLOTS["libero_10"], joint_slots=JOINT_SLOTS["libero_10"])
@@ -268,7 +269,9 @@ def test_a_knob_is_turned_first_and_objects_sharing_a_region_are_placed_side_by_
     (_, first), (_, second) = plan[1:]
     assert first[1] == second[1] and {first[0], second[0]} == {"moka_pot_1", "moka_pot_2"}
     size = np.abs(scene.inner.object_sites_dict[first[1]].size[:2])
-    assert np.isclose(np.linalg.norm(first[2] - second[2]), min(SHARED_SPACING, 1.8 * size.max()))
+    widths = [narrowest_width(scene.entity_points(name)) for name in ("moka_pot_1", "moka_pot_2")]
+    assert 0.07 < min(widths) and max(widths) < 0.08  # the 7.6 cm bodies, not the handles
+    assert np.isclose(np.linalg.norm(first[2] - second[2]), min(np.mean(widths) + SHARED_GAP, 1.8 * size.max()))
     assert np.allclose(first[2], -second[2])
     frame = np.array(scene.inner.sim.data.get_site_xmat(first[1])).reshape(3, 3)
     assert np.all(np.abs(frame.T @ first[2])[:2] < size)

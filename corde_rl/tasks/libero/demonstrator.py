@@ -23,7 +23,7 @@ from corde_rl.tasks.libero.grasping import choose_grasp
 PICK_PLACE_STAGES = ("approach", "descend", "grasp", "lift", "carry", "lower", "release", "retreat")
 RELEASE_GAP = 0.015  # the held object's bottom over the destination's top when it is let go (m)
 CARRY_GAP = 0.03  # the held object's bottom over the highest thing near its way when carried (m)
-SHARED_SPACING = 0.10  # metres between objects placed side by side on one region (two 7.6 cm moka pots)
+SHARED_GAP = 0.02  # metres between objects placed side by side on one region (at their narrowest)
 DEMO_DEFAULTS = {"speed": [0.7, 1.0], "hover": [0.06, 0.10], "offset": 0.006, "pause_prob": 0.01, "pause_max": 4,
                  "yaw_jitter": 0.1}
 
@@ -65,10 +65,16 @@ def primitives(goal) -> list[tuple[str, tuple[str, ...]]]:
     return sorted(out, key=lambda p: {"turnon": 0, "turnoff": 0, "close": 2}.get(p[0], 1))
 
 
+def narrowest_width(points: np.ndarray) -> float:
+    """An object's narrowest horizontal extent (a moka pot's body, without its handle) from its hull points."""
+    angles = np.linspace(0.0, np.pi, 36, endpoint=False)
+    return float(np.ptp(points[:, :2] @ np.stack([np.cos(angles), np.sin(angles)]), axis=0).min())
+
+
 def spread_on_shared(scene, plan: list[tuple[str, tuple]]) -> list[tuple[str, tuple]]:
-    """``plan`` with the objects placed on one region given places side by side along the region's longer side
-    (a third argument: the offset from the region's centre, world frame); both moka pots at the centre of one
-    burner would knock each other over."""
+    """``plan`` with the objects placed on one region given places side by side along the region's longer side,
+    ``SHARED_GAP`` apart at their narrowest where the region allows (a third argument: the offset from the
+    region's centre, world frame); both moka pots at the centre of one burner would knock each other over."""
     shared = {}
     for kind, args in plan:
         if kind == "pick_place" and args[1] in scene.inner.object_sites_dict:
@@ -81,7 +87,8 @@ def spread_on_shared(scene, plan: list[tuple[str, tuple]]) -> list[tuple[str, tu
             frame = np.array(scene.inner.sim.data.get_site_xmat(args[1])).reshape(3, 3)
             axis = int(np.argmax(np.abs(region.size[:2])))
             half = abs(float(region.size[axis]))
-            step = min(SHARED_SPACING, 1.8 * half / (len(objects) - 1))  # the outer ones' centres within 90 %
+            widths = [narrowest_width(scene.entity_points(name)) for name in objects]
+            step = min(np.mean(widths) + SHARED_GAP, 1.8 * half / (len(objects) - 1))  # the outer centres within 90 %
             args = args + (frame[:, axis] * step * (objects.index(args[0]) - (len(objects) - 1) / 2),)
         out.append((kind, args))
     return out

@@ -259,7 +259,8 @@ def test_a_knob_is_turned_first_and_objects_sharing_a_region_are_placed_side_by_
     the two pots get places along the burner's longer side, symmetric about its centre, their narrowest widths
     and a gap apart (or 1.8 times the region's half-size where that is less), inside the region LIBERO's check
     accepts."""
-    from corde_rl.tasks.libero.demonstrator import SHARED_GAP, narrowest_width, primitives, spread_on_shared
+    from corde_rl.tasks.libero.demonstrator import SHARED_GAP, primitives, spread_on_shared
+    from corde_rl.tasks.libero.grasping import narrowest_width
 
     spec = suite_tasks("libero_10")[8]
     scene = Scene(spec, entity_slots=ENTITY_SLOTS["libero_10"], joint_slots=JOINT_SLOTS["libero_10"])

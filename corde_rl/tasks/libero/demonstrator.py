@@ -18,7 +18,7 @@ from corde_rl.tasks.libero.articulation import Drawer, TurnKnob, is_shut
 from corde_rl.tasks.libero.clearing import free_spot, opened_points, overhung
 from corde_rl.tasks.libero.control import (FAR_OUT, STAGE_LIMIT, finger_axis, hold_orientation, orientation_error,
                                            path_clearance, towards, transit, yawed)
-from corde_rl.tasks.libero.grasping import choose_grasp
+from corde_rl.tasks.libero.grasping import choose_grasp, narrowest_width
 
 PICK_PLACE_STAGES = ("approach", "descend", "grasp", "lift", "carry", "lower", "release", "retreat")
 RELEASE_GAP = 0.015  # the held object's bottom over the destination's top when it is let go (m)
@@ -63,12 +63,6 @@ def primitives(goal) -> list[tuple[str, tuple[str, ...]]]:
         else:
             raise NoDemonstrator(f"no scripted primitive for the goal predicate {pred} yet")
     return sorted(out, key=lambda p: {"turnon": 0, "turnoff": 0, "close": 2}.get(p[0], 1))
-
-
-def narrowest_width(points: np.ndarray) -> float:
-    """An object's narrowest horizontal extent (a moka pot's body, without its handle) from its hull points."""
-    angles = np.linspace(0.0, np.pi, 36, endpoint=False)
-    return float(np.ptp(points[:, :2] @ np.stack([np.cos(angles), np.sin(angles)]), axis=0).min())
 
 
 def spread_on_shared(scene, plan: list[tuple[str, tuple]]) -> list[tuple[str, tuple]]:
@@ -132,6 +126,7 @@ class PickPlace:
                  home: np.ndarray, offset: np.ndarray | None = None):
         self.scene, self.obj, self.dest, self.style, self.down, self.home = scene, obj, destination, style, down, home
         self.dest_offset = np.zeros(3) if offset is None else np.asarray(offset, dtype=float)
+        self.aside = not isinstance(destination, str)  # moved out of the way to a spot, not to a goal
         self.stage, self.timer, self.lift_z, self.in_stage, self.last_eef = 0, 0, None, 0, None
         self.wanted, self.top_z, self.grasp, self.held, self.release_z = None, None, None, None, None
         self.chosen_at, self.backing, self.entry = None, None, None
@@ -161,24 +156,27 @@ class PickPlace:
 
     def destination(self) -> np.ndarray:
         """Where the object goes: a goal object's or region's position, or a spot on the table."""
-        return (self.scene.entity_pose(self.dest)[0] + self.dest_offset) if isinstance(self.dest, str) else self.dest
+        return self.dest if self.aside else self.scene.entity_pose(self.dest)[0] + self.dest_offset
 
     def release_height(self, eef: np.ndarray, obj: np.ndarray, dest: np.ndarray) -> float:
         """The grip height at which the held object's bottom is just above the destination (an object's top,
         a region's site, a spot)."""
-        below = eef[2] - self.scene.entity_points(self.obj)[:, 2].min()  # grip site over the object's bottom
-        if isinstance(self.dest, str) and self.dest in self.scene.inner.obj_body_id:
+        if not self.aside and self.dest in self.scene.inner.obj_body_id:
             surface = self.scene.entity_points(self.dest)[:, 2].max()
-            return float(surface + RELEASE_GAP + below)
-        return float(dest[2] + RELEASE_GAP + below)
+            return float(surface + RELEASE_GAP + self.hanging(eef))
+        return float(dest[2] + RELEASE_GAP + self.hanging(eef))
 
     def carry_z(self, eef: np.ndarray, obj: np.ndarray, dest: np.ndarray) -> float:
         """The grip height to carry the object at: to a goal, 20 cm over the destination (over a basket's rim);
         aside to a spot, only ``CARRY_GAP`` between its bottom and what stands near the way."""
-        if isinstance(self.dest, str):
+        if not self.aside:
             return max(eef[2] + 0.1, dest[2] + 0.2)
-        below = eef[2] - self.scene.entity_points(self.obj)[:, 2].min()
-        return max(eef[2] + 0.05, path_clearance(self.scene.obstacle_points(self.obj), obj, dest) + below + CARRY_GAP)
+        clear = path_clearance(self.scene.obstacle_points(self.obj), obj, dest)
+        return max(eef[2] + 0.05, clear + self.hanging(eef) + CARRY_GAP)
+
+    def hanging(self, eef: np.ndarray) -> float:
+        """How far the held object's bottom hangs below the grip site."""
+        return float(eef[2] - self.scene.entity_points(self.obj)[:, 2].min())
 
     def act(self, eef: np.ndarray) -> tuple[np.ndarray, float]:
         """(position action [3], gripper) for this step; advances the stage when its target is reached."""
@@ -221,7 +219,7 @@ class PickPlace:
             self.timer += 1
             reached = self.timer > 6
         else:  # retreat (from a spot moved to on the way: only clear of the object)
-            target = np.array([eef[0], eef[1], self.lift_z if isinstance(self.dest, str) else self.release_z + 0.06])
+            target = np.array([eef[0], eef[1], self.release_z + 0.06 if self.aside else self.lift_z])
             reached = abs(target[2] - eef[2]) < 0.02
         self.in_stage += 1
         moved = np.linalg.norm(eef - self.last_eef) if self.last_eef is not None else np.inf

@@ -26,6 +26,12 @@ class Grasp:
     height: float        # grip-site height minus the object's position
 
 
+def narrowest_width(points: np.ndarray) -> float:
+    """An object's (or part's) narrowest horizontal extent from its hull points (a moka pot's body, not its handle)."""
+    angles = np.linspace(0.0, np.pi, 36, endpoint=False)
+    return float(np.ptp(points[:, :2] @ np.stack([np.cos(angles), np.sin(angles)]), axis=0).min())
+
+
 def handle_grasp(parts: list[np.ndarray], *, centre: np.ndarray, finger_axis: float,
                  rng: np.random.Generator) -> Grasp | None:
     """A grasp across a handle: the tallest of the thin parts that stand out well beyond the object's body (a moka
@@ -35,8 +41,8 @@ def handle_grasp(parts: list[np.ndarray], *, centre: np.ndarray, finger_axis: fl
     body = np.median(outer)
     angles = np.linspace(0.0, np.pi, 36, endpoint=False)
     along = np.stack([np.cos(angles), np.sin(angles)], 1)
-    handles = [p for p, r in zip(parts, outer) if r > HANDLE_OUT * body and np.ptp(p[:, :2] @ along.T, axis=0).min()
-               <= HANDLE_WIDTH and np.ptp(p[:, 2]) >= 0.02]
+    handles = [p for p, r in zip(parts, outer)
+               if r > HANDLE_OUT * body and narrowest_width(p) <= HANDLE_WIDTH and np.ptp(p[:, 2]) >= 0.02]
     if not handles:
         return None
     handle = max(handles, key=lambda p: np.ptp(p[:, 2]))

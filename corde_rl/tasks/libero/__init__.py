@@ -8,7 +8,7 @@ from typing import ClassVar
 
 from corde_rl.tasks.base import Task
 from corde_rl.tasks.libero.demonstrator import DEMO_DEFAULTS
-from corde_rl.tasks.libero.scene import POSE_DIM, ROBOT_DIM
+from corde_rl.tasks.libero.scene import feature_dim
 from corde_rl.tasks.libero.suites import ENTITY_SLOTS, HORIZONS, JOINT_SLOTS, N_TASKS, TITLES, suite_tasks
 from corde_rl.tasks.registry import register_task
 
@@ -29,7 +29,7 @@ class LiberoTask(Task):
         super().__init_subclass__(**kwargs)
         if "suite" in cls.__dict__:
             cls.name, cls.title = cls.suite, TITLES[cls.suite]
-            cls.obs_dim = ROBOT_DIM + POSE_DIM * ENTITY_SLOTS[cls.suite] + JOINT_SLOTS[cls.suite] + N_TASKS
+            cls.obs_dim = feature_dim(ENTITY_SLOTS[cls.suite], JOINT_SLOTS[cls.suite]) + N_TASKS
             cls.default_settings = {"max_steps": HORIZONS[cls.suite]}
 
     @property

@@ -17,7 +17,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from corde_rl.tasks.libero.scene import POSE_DIM, ROBOT_DIM, Scene
+from corde_rl.tasks.libero.scene import Scene, feature_dim
 from corde_rl.tasks.libero.suites import N_INIT_STATES, suite_tasks
 
 ACTION_DIM = 7
@@ -48,7 +48,7 @@ class LiberoEnv(EnvBase):
         self.episodes = np.zeros(num_envs, dtype=np.int64)  # episodes each row has started (sampled starts)
         self.finished = np.zeros(num_envs, dtype=bool)
         self.clipped_count = 0
-        self.obs_dim = ROBOT_DIM + POSE_DIM * entity_slots + joint_slots + self.n_tasks
+        self.obs_dim = feature_dim(entity_slots, joint_slots) + self.n_tasks
         self._features = np.zeros((num_envs, self.obs_dim - self.n_tasks))
         self._set_seed(seed)
         n, dev = (num_envs,), self.device

@@ -8,10 +8,15 @@ import io
 
 import numpy as np
 
-from corde_rl.tasks.libero.suites import TaskSpec, require_libero
+from corde_rl.tasks.libero.suites import NEIGHBOUR_SLOTS, TaskSpec, require_libero
 
 ROBOT_DIM = 9  # end-effector position (3), orientation quaternion xyzw (4), finger joints (2)
 POSE_DIM = 7   # a goal entity's position (3) and quaternion xyzw (4)
+
+
+def feature_dim(entity_slots: int, joint_slots: int) -> int:
+    """The width of ``Scene.features``: the arm, the goal entities' and the neighbours' poses, the joints."""
+    return ROBOT_DIM + POSE_DIM * (entity_slots + NEIGHBOUR_SLOTS) + joint_slots
 
 
 POINT_SPACING = 0.02  # metres between the points sampled over a geom's bounding box (horizontally)
@@ -54,6 +59,7 @@ class Scene:
         self._state_size = mujoco.mj_stateSize(self.model, self._spec_state)
         self.entities = list(dict.fromkeys(name for pred in spec.goal for name in pred[1:]))
         self.articulated = [name for name in self.entities if self.joints(name)]
+        self.bystanders = [name for name in self.inner.objects_dict if name not in self.entities]
         if len(self.entities) > entity_slots or len(self.articulated) > joint_slots:
             raise ValueError(f"LIBERO {spec.suite} task {spec.index} names {len(self.entities)} goal entities and "
                              f"{len(self.articulated)} articulated ones: more than the suite's {entity_slots} / "
@@ -217,12 +223,21 @@ class Scene:
         o = self._obs
         return np.concatenate([o["robot0_eef_pos"], o["robot0_eef_quat"], o["robot0_gripper_qpos"]])
 
+    def neighbours(self) -> list[str]:
+        """Up to ``NEIGHBOUR_SLOTS`` movable objects outside the goal, nearest (horizontally) the goal's
+        first entity first: what a grasp of it must clear, which the demonstrator's choice depends on."""
+        centre = self.entity_pose(self.entities[0])[0][:2]
+        dist = [np.linalg.norm(self.entity_pose(n)[0][:2] - centre) for n in self.bystanders]
+        return [self.bystanders[i] for i in np.argsort(dist, kind="stable")[:NEIGHBOUR_SLOTS]]
+
     def features(self) -> np.ndarray:
-        """[ROBOT_DIM + POSE_DIM * entity_slots + joint_slots]: the arm, then each goal entity's pose in the
-        goal's order, then the articulated ones' joint values (zeros in unused slots)."""
-        poses = np.zeros((self.entity_slots, POSE_DIM))
+        """[feature_dim(entity_slots, joint_slots)]: the arm, then each goal entity's pose in the goal's order,
+        then the ``neighbours``' poses, then the articulated ones' joint values (zeros in unused slots)."""
+        poses = np.zeros((self.entity_slots + NEIGHBOUR_SLOTS, POSE_DIM))
         for i, name in enumerate(self.entities):
             poses[i] = np.concatenate(self.entity_pose(name))
+        for i, name in enumerate(self.neighbours()):
+            poses[self.entity_slots + i] = np.concatenate(self.entity_pose(name))
         joints = np.zeros(self.joint_slots)
         joints[:len(self.articulated)] = [self.joint_value(n) for n in self.articulated]
         return np.concatenate([self.robot_state(), poses.reshape(-1), joints])

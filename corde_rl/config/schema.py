@@ -369,6 +369,9 @@ class DistillConfig(Config):
     fresh_start: float = of("target", 0.8)
     fresh_fraction: float = of("target", 0.5)
     fresh_target: str = of("target", "pure_noise")
+    replan_fraction: float = of("target", 0.0)
+    replan_start: float = of("target", 0.2)
+    replan_shift: int = of("target", 4)
     mapping_init: str = of("mapping_init", "assignment")
     mapping_init_peak: float = of("mapping_init", 0.5)
     mapping_init_noise: float = of("mapping_init", 0.0)
@@ -414,6 +417,11 @@ class DistillConfig(Config):
         fraction(self, "fresh_start")
         in_unit(self, "fresh_fraction")
         one_of(self, "fresh_target", FRESH_TARGETS)
+        in_unit(self, "replan_fraction")
+        need(self, "replan_fraction", self.fresh_fraction + self.replan_fraction <= 1.0,
+             f"+ distill.fresh_fraction={self.fresh_fraction} must be <= 1 (shares of one batch)")
+        fraction(self, "replan_start")
+        positive(self, "replan_shift")
         need(self, "fresh_target", self.fresh_target == "fresh_start" or self.target_steps > 1,
              "=pure_noise needs distill.target_steps > 1 (the teacher's chain from noise)")
         in_unit(self, "mapping_eta")

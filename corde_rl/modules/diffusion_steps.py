@@ -2,7 +2,7 @@
 import torch
 from torch import nn
 
-from corde_rl.diffusion import consistent_eps, ode_endpoint
+from corde_rl.diffusion import consistent_eps, ode_endpoint, shift_plan
 from corde_rl.modules.base import CoRDEModule
 from corde_rl.utils.distributed import rand_rows, randint_rows, randn_rows_like
 
@@ -25,37 +25,53 @@ class PolicyInputs(CoRDEModule):
 
 
 class _Noising(nn.Module):
-    def __init__(self, policy, t_range: tuple[int, int] | None = None,
-                 fresh_step: int | None = None, fresh_fraction: float = 0.0, chain_start: bool = False):
+    def __init__(self, policy, t_range: tuple[int, int] | None = None, fresh_step: int | None = None,
+                 fresh_fraction: float = 0.0, chain_start: bool = False, replan_step: int | None = None,
+                 replan_fraction: float = 0.0, replan_shift: int = 0):
         super().__init__()
         self.schedule = policy.schedule
         steps = policy.schedule.num_steps
         low, high = t_range or (0, steps)
         if not 0 <= low < high <= steps:
             raise ValueError(f"t_range must satisfy 0 <= low < high <= {steps}, got {t_range}")
-        if not 0.0 <= fresh_fraction <= 1.0:
-            raise ValueError(f"fresh_fraction must be in [0, 1], got {fresh_fraction}")
-        if fresh_fraction > 0 and (fresh_step is None or not 0 <= fresh_step < steps):
-            raise ValueError(f"fresh_step must be in [0, {steps - 1}] when fresh_fraction > 0, got {fresh_step}")
+        for name, fraction, step in (("fresh", fresh_fraction, fresh_step), ("replan", replan_fraction, replan_step)):
+            if not 0.0 <= fraction <= 1.0:
+                raise ValueError(f"{name}_fraction must be in [0, 1], got {fraction}")
+            if fraction > 0 and (step is None or not 0 <= step < steps):
+                raise ValueError(f"{name}_step must be in [0, {steps - 1}] when {name}_fraction > 0, got {step}")
+        if fresh_fraction + replan_fraction > 1.0:
+            raise ValueError(f"fresh_fraction + replan_fraction must be <= 1, got {fresh_fraction} + {replan_fraction}")
+        if replan_fraction > 0 and not 1 <= replan_shift < policy.horizon:
+            raise ValueError(f"replan_shift must be in [1, horizon={policy.horizon}), got {replan_shift}")
         self.low, self.high, self.fresh_step, self.fresh_fraction = low, high, fresh_step, fresh_fraction
+        self.replan_step, self.replan_fraction, self.replan_shift = replan_step, replan_fraction, replan_shift
         self.chain_start, self.last_step = chain_start, steps - 1
 
     def forward(self, action):
         t = randint_rows(self.low, self.high, n=action.shape[0], device=action.device)
         noise = randn_rows_like(action)
         noisy = self.schedule.add_noise(action, noise, t)
-        if self.fresh_fraction == 0:
+        if self.fresh_fraction == 0 and self.replan_fraction == 0:
             return (t, noise, noisy, t, noisy) if self.chain_start else (t, noise, noisy)
+        draw = rand_rows(action.shape[0], device=action.device)
+        as_rows = lambda flag: flag.reshape(-1, *([1] * (action.dim() - 1)))  # noqa: E731
+        # rows shaped as an inference replan: the plan made replan_shift steps ago (the chunk, shifted and
+        # padded as ChunkedActor passes it), noised to the warm start's step
+        replan = (draw >= self.fresh_fraction) & (draw < self.fresh_fraction + self.replan_fraction)
+        if self.replan_fraction > 0:
+            t = torch.where(replan, torch.full_like(t, self.replan_step), t)
+            warm = self.schedule.add_noise(shift_plan(action, self.replan_shift), noise, t)
+            noisy = torch.where(as_rows(replan), warm, noisy)
         # rows that start a plan from noise alone, as the sampler's fresh_start does
-        fresh = rand_rows(action.shape[0], device=action.device) < self.fresh_fraction
-        rows = fresh.reshape(-1, *([1] * (action.dim() - 1)))
+        fresh = draw < self.fresh_fraction
         pure = lambda step: self.schedule.add_noise(torch.zeros_like(action), noise, step)  # noqa: E731
-        t = torch.where(fresh, torch.full_like(t, self.fresh_step), t)
-        noisy = torch.where(rows, pure(t), noisy)
+        if self.fresh_fraction > 0:
+            t = torch.where(fresh, torch.full_like(t, self.fresh_step), t)
+            noisy = torch.where(as_rows(fresh), pure(t), noisy)
         if not self.chain_start:
             return t, noise, noisy
         chain_t = torch.where(fresh, torch.full_like(t, self.last_step), t)
-        return t, noise, noisy, chain_t, torch.where(rows, pure(chain_t), noisy)
+        return t, noise, noisy, chain_t, torch.where(as_rows(fresh), pure(chain_t), noisy)
 
 
 CHAIN_KEYS = ("chain_timestep", "chain_start")
@@ -63,7 +79,9 @@ CHAIN_KEYS = ("chain_timestep", "chain_start")
 
 class NoisingStep(CoRDEModule):
     """action_norm -> timestep [B], noise, noisy_action (t uniform in ``t_range``; a ``fresh_fraction``
-    of the rows instead holds pure noise at ``fresh_step``, the sampler's fresh-plan start).
+    of the rows instead holds pure noise at ``fresh_step``, the sampler's fresh-plan start; a
+    ``replan_fraction`` holds the input of a warm replan ``replan_shift`` actions into the plan: the chunk
+    shifted by that many and padded with its last action, noised to ``replan_step``).
 
     ``chain_start=True`` also writes where the teacher's target chain starts (``chain_timestep``,
     ``chain_start``): the row's own (t, x_t), except that a fresh row's chain starts from the same
@@ -71,11 +89,13 @@ class NoisingStep(CoRDEModule):
     """
 
     def __init__(self, policy, *, t_range=None, fresh_step: int | None = None,
-                 fresh_fraction: float = 0.0, chain_start: bool = False, in_keys=("action_norm",),
+                 fresh_fraction: float = 0.0, chain_start: bool = False, replan_step: int | None = None,
+                 replan_fraction: float = 0.0, replan_shift: int = 0, in_keys=("action_norm",),
                  out_keys=("timestep", "noise", "noisy_action")):
         out_keys = list(out_keys) + (list(CHAIN_KEYS) if chain_start else [])
-        super().__init__(_Noising(policy, t_range, fresh_step, fresh_fraction, chain_start), in_keys=list(in_keys),
-                         out_keys=out_keys)
+        noising = _Noising(policy, t_range, fresh_step, fresh_fraction, chain_start, replan_step=replan_step,
+                           replan_fraction=replan_fraction, replan_shift=replan_shift)
+        super().__init__(noising, in_keys=list(in_keys), out_keys=out_keys)
 
 
 class _FrozenTeacher(nn.Module):

@@ -25,7 +25,8 @@ def make_corde_pipeline(policy, *, lambda_max: float = 4.0, lambda_mode: str = "
                         evidence_temperature: float = 0.1, relative_evidence: bool = False,
                         score_evidence: bool = False, target_steps: int = 1,
                         fresh_start: float | None = None, fresh_fraction: float = 0.0,
-                        fresh_target: str = "fresh_start") -> TensorDictSequential:
+                        fresh_target: str = "fresh_start", replan_fraction: float = 0.0,
+                        replan_start: float = 0.2, replan_shift: int = 4) -> TensorDictSequential:
     """``policy``: a CoRDEPolicy (its teacher, concept prior, router and experts are used as they are).
 
     Timesteps are drawn below the fresh-plan start step (the whole chain without ``fresh_start``);
@@ -34,6 +35,9 @@ def make_corde_pipeline(policy, *, lambda_max: float = 4.0, lambda_mode: str = "
     ``fresh_target``: where a fresh row's teacher chain starts: ``fresh_start`` (the row's own noisy
     input) or ``pure_noise`` (the same noise at the last step: the teacher's whole chain, so the
     one-step student's fresh plans match the teacher's plans from noise, not from a truncated start).
+    ``replan_fraction`` of the rows are shaped as a warm replan after ``replan_shift`` executed actions
+    (the chunk shifted and padded with its last action, noised to ``replan_start`` of the schedule, as
+    ``ChunkedActor`` with ``warm_start=replan_start`` passes it); their target is the teacher's chain from it.
     """
     if fresh_target not in FRESH_TARGETS:
         raise ValueError(f"fresh_target must be one of {FRESH_TARGETS}, got '{fresh_target}'")
@@ -41,11 +45,13 @@ def make_corde_pipeline(policy, *, lambda_max: float = 4.0, lambda_mode: str = "
     teacher = policy.teacher
     fresh_step = None if fresh_start is None else teacher.start_step(float(fresh_start), "fresh_start")
     t_range = None if fresh_step is None else (0, fresh_step + 1)
+    replan_step = teacher.start_step(float(replan_start), "replan_start") if replan_fraction > 0 else None
     return TensorDictSequential(
         PolicyInputs(teacher),
         policy.concept_prior,
         policy.router,
-        NoisingStep(teacher, t_range=t_range, fresh_step=fresh_step, fresh_fraction=fresh_fraction, chain_start=chain),
+        NoisingStep(teacher, t_range=t_range, fresh_step=fresh_step, fresh_fraction=fresh_fraction, chain_start=chain,
+                    replan_step=replan_step, replan_fraction=replan_fraction, replan_shift=replan_shift),
         TeacherEps(teacher, target_steps, chain_start=chain),
         LoRAExpertEnsemble(policy.experts),
         EvidenceScorer(evidence_temperature, relative_evidence,

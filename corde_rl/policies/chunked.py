@@ -22,6 +22,7 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.data import Unbounded
 from torchrl.envs import TensorDictPrimer
 
+from corde_rl.diffusion import shift_plan
 from corde_rl.modules.inference import check_fraction
 from corde_rl.utils.generator import SeededGenerator
 
@@ -36,13 +37,6 @@ def chunk_primer(horizon: int, action_dim: int, device="cpu", hold_noise: bool =
         default_value=0,
         expand_specs=True,
     )
-
-
-def shift_plan(plan: torch.Tensor, executed: int) -> torch.Tensor:
-    """[n, H, A] -> the plan's unexecuted rest at the front, padded with its last action."""
-    rest = plan[:, executed:]
-    pad = rest[:, -1:].expand(-1, plan.shape[1] - rest.shape[1], -1)
-    return torch.cat([rest, pad], dim=1)
 
 
 class ChunkedActor(TensorDictModuleBase):

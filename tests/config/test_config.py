@@ -205,6 +205,9 @@ BAD = [
      "distill.fresh_target=noise: must be one of ['fresh_start', 'pure_noise']"),
     ("distill_corde", ["distill.fresh_target=pure_noise", "distill.target_steps=1"],
      "distill.fresh_target=pure_noise: =pure_noise needs distill.target_steps > 1"),
+    ("distill_corde", ["distill.replan_fraction=0.6"],
+     "distill.replan_fraction=0.6: + distill.fresh_fraction=0.5 must be <= 1"),
+    ("distill_corde", ["distill.replan_start=0"], "distill.replan_start=0.0: must be a number in (0, 1]"),
     ("distill_vdd", ["vdd.net.min_std=0.5"], "vdd.net.init_std=0.3: must be a number > vdd.net.min_std=0.5"),
 ]
 

@@ -70,3 +70,45 @@ def test_pure_noise_target_is_the_teachers_whole_chain_from_the_same_noise():
     assert (x0[fresh] - from_own[fresh]).abs().max() > 1e-3
     with pytest.raises(ValueError, match="target_steps"):
         TeacherEps(teacher, 1, chain_start=True)
+
+
+def test_replan_rows_hold_the_shifted_padded_chunk_noised_to_the_warm_step_and_chain_from_it():
+    """A replan row is what ChunkedActor hands a warm replan: the plan's rest after ``replan_shift`` actions,
+    padded with its last action (shift_plan), noised to the warm step; fresh rows and the rest are as before."""
+    from corde_rl.diffusion import shift_plan
+
+    teacher, *_ = build()
+    step = NoisingStep(teacher, t_range=(0, 13), fresh_step=12, fresh_fraction=0.3, chain_start=True,
+                       replan_step=4, replan_fraction=0.4, replan_shift=3)
+    action = torch.arange(8.0).reshape(1, 8, 1).expand(600, 8, 2) / 8 + torch.randn(600, 1, 2)
+    td = step(batch(600).set("action_norm", action.clone()))
+    t, noise = td["timestep"], td["noise"]
+    ab = teacher.schedule.alpha_bar(torch.tensor(4))
+    warm = ab.sqrt() * shift_plan(action, 3) + (1 - ab).sqrt() * noise
+    is_warm = torch.isclose(td["noisy_action"], warm, atol=1e-6).flatten(1).all(-1)
+    fresh = torch.isclose(td["noisy_action"], (1 - teacher.schedule.alpha_bar(torch.tensor(12))).sqrt() * noise,
+                          atol=1e-6).flatten(1).all(-1)
+    assert 170 < is_warm.sum() < 310 and 110 < fresh.sum() < 250 and not (is_warm & fresh).any()
+    assert (t[is_warm] == 4).all() and (t[fresh] == 12).all()
+    rest = ~is_warm & ~fresh
+    plain = teacher.schedule.add_noise(action, noise, t)
+    assert torch.allclose(td["noisy_action"][rest], plain[rest], atol=1e-6)  # the true chunk, at its own t
+    assert torch.equal(td["chain_start"][is_warm], td["noisy_action"][is_warm])  # the chain from the warm input
+    assert torch.equal(td["chain_timestep"][is_warm], t[is_warm])
+    assert (shift_plan(action, 3) - action).abs()[:, -3:].max() > 0.1  # the padded tail differs from the chunk's
+    with pytest.raises(ValueError, match="replan_fraction"):
+        NoisingStep(teacher, fresh_step=12, fresh_fraction=0.7, replan_step=4, replan_fraction=0.4, replan_shift=3)
+    with pytest.raises(ValueError, match="replan_shift"):
+        NoisingStep(teacher, replan_step=4, replan_fraction=0.4, replan_shift=8)
+
+
+def test_no_replan_rows_leaves_the_batches_as_they_were():
+    teacher, *_ = build()
+    kwargs = dict(t_range=(0, 9), fresh_step=12, fresh_fraction=0.5, chain_start=True)
+    action = torch.randn(64, 8, 2)
+    outs = []
+    for extra in ({}, dict(replan_step=4, replan_fraction=0.0, replan_shift=3)):
+        torch.manual_seed(0)
+        outs.append(NoisingStep(teacher, **kwargs, **extra)(batch(64).set("action_norm", action.clone())))
+    for key in ("timestep", "noise", "noisy_action", "chain_timestep", "chain_start"):
+        assert torch.equal(outs[0][key], outs[1][key])

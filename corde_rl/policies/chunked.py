@@ -88,13 +88,19 @@ class ChunkedActor(TensorDictModuleBase):
         return chunk_primer(self.horizon, self.action_dim, device=device or "cpu", hold_noise=self.hold_noise)
 
     def _replan(self, obs, chunk, rows, warm: bool, noise=None) -> None:
-        if rows.any():
-            td = TensorDict({self.observation_key: obs[rows]}, batch_size=[int(rows.sum())])
-            if noise is not None:
-                td.set("plan_noise", noise[rows])
-            if warm:
-                td.set("warm_chunk", shift_plan(chunk[rows], self.n_action_steps))
-            chunk[rows] = self.planner(td).get(self.plan_key).to(chunk)
+        if not rows.any():
+            return
+        warm_chunk = shift_plan(chunk[rows], self.n_action_steps) if warm else None
+        plan = getattr(self.planner, "plan", None)  # a planner on plain tensors: no TensorDict per replan
+        if plan is not None:
+            chunk[rows] = plan(obs[rows], warm_chunk, None if noise is None else noise[rows]).to(chunk)
+            return
+        td = TensorDict({self.observation_key: obs[rows]}, batch_size=[int(rows.sum())])
+        if noise is not None:
+            td.set("plan_noise", noise[rows])
+        if warm_chunk is not None:
+            td.set("warm_chunk", warm_chunk)
+        chunk[rows] = self.planner(td).get(self.plan_key).to(chunk)
 
     @torch.no_grad()
     def forward(self, td: TensorDictBase) -> TensorDictBase:

@@ -100,9 +100,24 @@ class CoRDEPolicy(nn.Module):
         """observation -> obs_norm, concept_probs, ..., router_logits, expert_index, expert_weights."""
         return TensorDictSequential(self.inputs, self.concept_prior, self.router, self.selector)
 
+    @property
+    def one_call_ready(self) -> bool:
+        """Whether ``OneCallPlanner`` computes what the routing pipeline does: top-1 over corde_rl's own concept
+        prior, router and selector (a swapped-in module keeps the TensorDict pipeline)."""
+        router = getattr(self.router, "module", None)
+        return (self.top_k == 1 and self.prior is not None and type(self.concept_prior) is ConceptPrior
+                and type(self.router) is Router and getattr(router, "encode", 0) is None
+                and hasattr(getattr(router, "net", None), "hparams") and type(self.selector) is ExpertSelector)
+
     def make_planner(self, *, nfe: int | None = None, sampler: str = "ancestral", fresh_start: float | None = None,
-                     warm_start: float | None = None, refine_start: float | None = None) -> TensorDictSequential:
-        """observation [, warm_chunk] -> ... -> action_plan: the routing pipeline and the routed chunk sampler."""
+                     warm_start: float | None = None, refine_start: float | None = None, one_call: bool = True):
+        """observation [, warm_chunk] -> ... -> action_plan: the routing pipeline and the routed chunk sampler;
+        at one call per plan (``nfe=1``, any sampler: one step adds no noise) and top-1 routing, with
+        ``one_call``, the same plans from ``OneCallPlanner`` (plain tensors)."""
+        if one_call and nfe == 1 and self.one_call_ready:
+            from corde_rl.policies.one_call import OneCallPlanner
+
+            return OneCallPlanner(self, fresh_start=fresh_start, warm_start=warm_start, refine_start=refine_start)
         return TensorDictSequential(*self.routing_pipeline(), ChunkSampler(
             self, nfe=nfe, sampler=sampler, fresh_start=fresh_start, warm_start=warm_start, refine_start=refine_start,
             routed=True))

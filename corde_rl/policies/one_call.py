@@ -1,0 +1,91 @@
+"""CoRDE's one-call plan on plain tensors: the planner ``CoRDEPolicy.make_planner`` returns for top-1 routing
+at one network call per plan (+ 1 to refine).
+
+The same plan as the TensorDict pipeline (ObservationInputs -> ConceptPrior -> Router -> ExpertSelector ->
+ChunkSampler), the same noise from the same generator, with none of its per-plan plumbing: the observation
+normalised once, the expert chosen as argmax(h_psi + beta log p_struct) (top-1 of the selector's softmax),
+one pass of the chosen experts' merged weights, and the one-step DDIM jump from scalars computed once.
+``ChunkedActor`` calls ``plan`` directly, so a replan builds no TensorDict.
+"""
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+
+from corde_rl.modules.inference import check_fraction
+from corde_rl.utils.generator import SeededGenerator
+
+
+class OneCallPlanner(TensorDictModuleBase):
+    """observation [, warm_chunk] [, plan_noise] -> action_plan [B, H, A] for a top-1 ``CoRDEPolicy``."""
+
+    def __init__(self, policy, *, fresh_start: float | None = None, warm_start: float | None = None,
+                 refine_start: float | None = None, observation_key="observation", plan_key="action_plan"):
+        super().__init__()
+        if policy.top_k != 1:
+            raise ValueError(f"the one-call planner serves top-1 routing, the policy has top_k={policy.top_k}")
+        self.policy = policy
+        self.fresh_start = check_fraction(fresh_start, "fresh_start")
+        self.warm_start = check_fraction(warm_start, "warm_start")
+        self.refine_start = check_fraction(refine_start, "refine_start")
+        self.observation_key, self.plan_key = observation_key, plan_key
+        self.in_keys, self.out_keys = [observation_key], [plan_key]
+        self._generator = SeededGenerator()
+
+    def manual_seed(self, seed: int | None) -> None:
+        self._generator.manual_seed(seed)
+
+    def _alpha_bar(self, fraction: float | None) -> tuple[int, float]:
+        schedule = self.policy.teacher.schedule
+        step = schedule.num_steps - 1 if fraction is None else self.policy.teacher.start_step(fraction)
+        return step, float(schedule.alpha_bar(torch.tensor(step)))
+
+    def expert(self, observation: torch.Tensor, obs_norm: torch.Tensor) -> torch.Tensor:
+        """[B] the selector's top-1 expert for each row."""
+        policy = self.policy
+        concept_probs = policy.prior.encoder(observation)
+        struct = concept_probs @ policy.prior.mapping
+        logits = policy.router_net(obs_norm)
+        tiny = torch.finfo(logits.dtype).tiny
+        return (logits + policy.beta * torch.log(struct.clamp_min(tiny))).argmax(-1)
+
+    def _jump(self, x_init, obs_norm, index, level: float | None, noise) -> torch.Tensor:
+        """One call from ``x_init`` (None: pure noise) noised to ``level`` straight to a clean plan (normalised)."""
+        teacher = self.policy.teacher
+        step, ab = self._alpha_bar(level)
+        if noise is None:
+            noise = torch.randn(obs_norm.shape[0], teacher.horizon, teacher.action_dim,
+                                generator=self._generator.get(obs_norm.device), device=obs_norm.device)
+        x = noise if x_init is None else ab ** 0.5 * x_init + (1 - ab) ** 0.5 * noise
+        t = torch.full((x.shape[0],), step, device=x.device, dtype=torch.long)
+        experts = self.policy.experts
+        with experts.routing(index):
+            out = experts.trunk(x, obs_norm, t)
+        x0 = teacher.schedule.split_prediction(out, x, t, teacher.prediction_type)[0]
+        return x0 if teacher.clip_sample is None else x0.clamp(-teacher.clip_sample, teacher.clip_sample)
+
+    @torch.no_grad()
+    def plan(self, observation: torch.Tensor, warm_chunk: torch.Tensor | None = None,
+             noise: torch.Tensor | None = None) -> torch.Tensor:
+        """Raw history [B, n, O] (+ the rest of the previous plan, raw) -> a raw plan [B, H, A]."""
+        policy, teacher = self.policy, self.policy.teacher
+        if policy.merged and not policy.experts.merged:
+            policy.experts.merge()
+        teacher.check_observation(observation)
+        obs_norm = teacher.obs_normalizer.normalize(observation)
+        index = self.expert(observation, obs_norm)
+        if warm_chunk is not None:
+            if self.warm_start is None:
+                raise ValueError("a warm_chunk was passed but this planner has warm_start=None")
+            x_init = teacher.action_normalizer.normalize(warm_chunk).clamp(-1, 1)
+            x = self._jump(x_init, obs_norm, index, self.warm_start, noise)
+        elif self.fresh_start is not None:
+            x = self._jump(torch.zeros_like(obs_norm[:, :1, :1]), obs_norm, index, self.fresh_start, noise)
+        else:
+            x = self._jump(None, obs_norm, index, None, noise)
+        if self.refine_start is not None:
+            x = self._jump(x, obs_norm, index, self.refine_start, None)
+        return teacher.action_normalizer.unnormalize(x)
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        plan = self.plan(td.get(self.observation_key), td.get("warm_chunk", None), td.get("plan_noise", None))
+        return td.set(self.plan_key, plan)

@@ -249,6 +249,7 @@ class SamplingConfig(Config):
     GROUP: ClassVar[str] = "sampling"
 
     nfe: int | None = None
+    fresh_nfe: int | None = None
     sampler: str | None = None
     fresh_start: float | None = None
     warm_start: float | None = None
@@ -258,6 +259,7 @@ class SamplingConfig(Config):
 
     def check(self) -> None:
         at_least(self, "nfe", low=1, null="the chain's full length")
+        at_least(self, "fresh_nfe", low=1, null="not set")
         need(self, "sampler", self.sampler is None or self.sampler in SAMPLERS, f"must be one of {sorted(SAMPLERS)}")
         for name in ("fresh_start", "warm_start", "refine_start"):
             fraction(self, name, null="not set")
@@ -283,6 +285,7 @@ class EvalConfig(Config):
     n_episodes: int = 480
     seeds: tuple[int, ...] = (0, 1, 2)
     nfe: int | None = 64
+    fresh_nfe: int | None = None
     sampler: str = "ancestral"
     plot: bool = True
     warm_start: float | None = 0.3
@@ -300,6 +303,7 @@ class EvalConfig(Config):
              f"must divide eval.n_episodes={self.n_episodes} (each worker process runs an equal block of episodes)")
         need(self, "seeds", bool(self.seeds) and min(self.seeds) >= 0, "must be a non-empty list of integers >= 0")
         at_least(self, "nfe", low=1, null="the schedule's full chain")
+        at_least(self, "fresh_nfe", low=1, null="eval.nfe")
         one_of(self, "sampler", SAMPLERS)
         fraction(self, "warm_start", null="every plan from noise")
         at_least(self, "n_action_steps", low=1, null="data.n_action_steps")
@@ -319,6 +323,7 @@ class DistillEvalConfig(Config):
     GROUP: ClassVar[str] = "distill.eval"
 
     nfe: int = 1
+    fresh_nfe: int | None = None
     sampler: str = "ddim"
     n_action_steps: int | None = 1
     refine_start: float | None = None
@@ -328,6 +333,7 @@ class DistillEvalConfig(Config):
 
     def check(self) -> None:
         positive(self, "nfe")
+        at_least(self, "fresh_nfe", low=1, null="eval.fresh_nfe")
         one_of(self, "sampler", SAMPLERS)
         at_least(self, "n_action_steps", low=1, null="eval.n_action_steps")
         fraction(self, "warm_start", null="eval.warm_start")

@@ -94,9 +94,14 @@ def check_across(groups: dict[str, object], given: set[str]) -> None:
         if ev is not None and ev.nfe is not None:
             fresh = None if ev.fresh_start is None else ("eval.fresh_start", ev.fresh_start)
             _check_nfe(ev, "nfe", ev.nfe, diffusion, fresh)
+        if ev is not None and ev.fresh_nfe is not None:
+            _check_nfe(ev, "fresh_nfe", ev.fresh_nfe, diffusion,
+                       None if ev.fresh_start is None else ("eval.fresh_start", ev.fresh_start))
         if distill is not None:
             start = ("distill.fresh_start", distill.fresh_start)
             _check_nfe(distill.eval, "nfe", distill.eval.nfe, diffusion, start)
+            if distill.eval.fresh_nfe is not None:
+                _check_nfe(distill.eval, "fresh_nfe", distill.eval.fresh_nfe, diffusion, start)
             for i, nfe in enumerate(distill.eval.nfe_sweep):
                 _check_nfe(distill.eval, f"nfe_sweep[{i}]", nfe, diffusion, start)
         if vdd is not None and vdd.t_range[1] > steps:

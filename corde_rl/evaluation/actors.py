@@ -1,11 +1,14 @@
 """An evaluation actor for a policy at given sampling settings, checked; the calls a fresh plan takes."""
 from corde_rl.policies.actor import make_actor
 
-SAMPLING_KEYS = ("nfe", "sampler", "fresh_start", "warm_start", "refine_start", "n_action_steps", "noise_persistence")
+SAMPLING_KEYS = ("nfe", "fresh_nfe", "sampler", "fresh_start", "warm_start", "refine_start", "n_action_steps", "noise_persistence")
 
 
-def fresh_plan_nfe(policy, nfe: int | None, fresh_start: float | None, refine_start: float | None = None) -> int:
-    """The network calls a fresh plan really takes (the chain below its start, + 1 to refine), 1 for VDD."""
+def fresh_plan_nfe(policy, nfe: int | None, fresh_start: float | None, refine_start: float | None = None,
+                   fresh_nfe: int | None = None) -> int:
+    """The network calls a fresh plan really takes (``fresh_nfe`` or ``nfe`` steps of the chain below its start,
+    + 1 to refine), 1 for VDD."""
+    nfe = nfe if fresh_nfe is None else fresh_nfe
     schedule = getattr(getattr(policy, "teacher", policy), "schedule", None)
     if schedule is None:
         return 1
@@ -20,10 +23,12 @@ def make_eval_actor(policy, *, seed: int | None = None, **sampling):
     unknown = sorted(set(sampling) - set(SAMPLING_KEYS))
     if unknown:
         raise TypeError(f"unknown sampling settings {unknown}; known: {list(SAMPLING_KEYS)}")
-    nfe, fresh = sampling.get("nfe"), sampling.get("fresh_start")
-    if nfe is not None and fresh is not None and fresh_plan_nfe(policy, nfe, fresh) < int(nfe):
-        available = fresh_plan_nfe(policy, None, fresh)
-        raise ValueError(f"eval.nfe={nfe}: a fresh plan from fresh_start={fresh} has only {available} steps below "
-                         f"it; ask for at most {available} (or a later fresh_start)")
+    fresh = sampling.get("fresh_start")
+    for name in ("nfe", "fresh_nfe"):
+        nfe = sampling.get(name)
+        if nfe is not None and fresh is not None and fresh_plan_nfe(policy, nfe, fresh) < int(nfe):
+            available = fresh_plan_nfe(policy, None, fresh)
+            raise ValueError(f"eval.{name}={nfe}: a fresh plan from fresh_start={fresh} has only {available} steps "
+                             f"below it; ask for at most {available} (or a later fresh_start)")
     rest = {k: v for k, v in sampling.items() if k != "n_action_steps" and v is not None}
     return make_actor(policy, sampling.get("n_action_steps"), seed=seed, **rest)

@@ -73,7 +73,8 @@ def evaluate_over_seeds(policy, task, *, seeds, n_episodes: int, device="cpu", p
     if not seeds:
         raise ValueError("seeds is empty: give at least one evaluation seed")
     per_seed, results = [], []
-    nfe = fresh_plan_nfe(policy, sampling.get("nfe"), sampling.get("fresh_start"), sampling.get("refine_start"))
+    nfe = fresh_plan_nfe(policy, sampling.get("nfe"), sampling.get("fresh_start"), sampling.get("refine_start"),
+                         sampling.get("fresh_nfe"))
     for seed in tqdm(seeds, desc=f"eval nfe={nfe}", mininterval=2.0, disable=not progress):
         res = evaluate_policy(policy, task, n_episodes=n_episodes, seed=seed, device=device, workers=workers,
                               backend=backend, **sampling)
@@ -83,7 +84,7 @@ def evaluate_over_seeds(policy, task, *, seeds, n_episodes: int, device="cpu", p
     summary = summarise(per_seed, ("success_rate", "task_entropy", "mean_episode_length") + tuple(f"{k}_rate" for k in task.failure_keys))
     if task.groups is not None:
         summary |= summarise_per_task(per_seed, task.groups)
-    summary |= {"nfe": nfe, "sampler": sampling.get("sampler", "ancestral"), "warm_start": sampling.get("warm_start"),
+    summary |= {"nfe": nfe, "warm_nfe": sampling.get("nfe"), "sampler": sampling.get("sampler", "ancestral"), "warm_start": sampling.get("warm_start"),
                 "fresh_start": sampling.get("fresh_start"), "refine_start": sampling.get("refine_start"),
                 "noise_persistence": sampling.get("noise_persistence"), "n_action_steps": n_action_steps,
                 "n_episodes": int(n_episodes), "seeds": seeds, "eval_workers": int(workers),

@@ -97,17 +97,21 @@ class ChunkSampler(TensorDictModuleBase):
     ``fresh_start``: the noise level a plan without a warm chunk starts from; ``warm_start``: the
     level a ``warm_chunk`` (the rest of the previous plan, when the actor passes one) is noised to;
     ``refine_start``: one more call that re-noises the new plan to that level with fresh noise and
-    jumps back (consistency-style two-step sampling: one extra network call per plan).
+    jumps back (consistency-style two-step sampling: one extra network call per plan); ``fresh_nfe``: the
+    denoising steps of a plan without a warm chunk (None: ``nfe``; e.g. 2 ancestral steps, whose middle
+    step adds the reverse SDE's noise, where warm replans take 1).
     A ``plan_noise`` entry [B, H, A] (an actor's held noise) replaces the chain's first noise draw.
     The random generator is this module's own; ``manual_seed`` makes a rollout reproducible.
     """
 
     def __init__(self, policy, *, nfe: int | None = None, sampler: str = "ancestral", fresh_start: float | None = None,
                  warm_start: float | None = None, refine_start: float | None = None, routed: bool = False,
-                 observation_key="observation", plan_key="action_plan"):
+                 fresh_nfe: int | None = None, observation_key="observation", plan_key="action_plan"):
         super().__init__()
-        if nfe is not None and int(nfe) < 1:
-            raise ValueError(f"nfe must be >= 1 or None (the whole chain), got {nfe}")
+        for name, value in (("nfe", nfe), ("fresh_nfe", fresh_nfe)):
+            if value is not None and int(value) < 1:
+                raise ValueError(f"{name} must be >= 1 or None, got {value}")
+        self.fresh_nfe = None if fresh_nfe is None else int(fresh_nfe)
         if sampler not in SAMPLERS:
             raise ValueError(f"sampler must be one of {SAMPLERS}, got '{sampler}'")
         self.policy = policy
@@ -124,7 +128,8 @@ class ChunkSampler(TensorDictModuleBase):
         self._generator.manual_seed(seed)
 
     def sampling(self, device, warm: bool) -> dict:
-        return dict(nfe=self.nfe, sampler=self.sampler, generator=self._generator.get(device),
+        nfe = self.nfe if warm or self.fresh_nfe is None else self.fresh_nfe
+        return dict(nfe=nfe, sampler=self.sampler, generator=self._generator.get(device),
                     warm_start=self.warm_start if warm else None, fresh_start=self.fresh_start)
 
     @torch.no_grad()

@@ -110,17 +110,19 @@ class CoRDEPolicy(nn.Module):
                 and hasattr(getattr(router, "net", None), "hparams") and type(self.selector) is ExpertSelector)
 
     def make_planner(self, *, nfe: int | None = None, sampler: str = "ancestral", fresh_start: float | None = None,
-                     warm_start: float | None = None, refine_start: float | None = None, one_call: bool = True):
+                     warm_start: float | None = None, refine_start: float | None = None, fresh_nfe: int | None = None,
+                     one_call: bool = True):
         """observation [, warm_chunk] -> ... -> action_plan: the routing pipeline and the routed chunk sampler;
         at one call per plan (``nfe=1``, any sampler: one step adds no noise) and top-1 routing, with
-        ``one_call``, the same plans from ``OneCallPlanner`` (plain tensors)."""
+        ``one_call``, the same plans from ``OneCallPlanner`` (plain tensors; ``fresh_nfe`` calls for a fresh plan)."""
         if one_call and nfe == 1 and self.one_call_ready:
             from corde_rl.policies.one_call import OneCallPlanner
 
-            return OneCallPlanner(self, fresh_start=fresh_start, warm_start=warm_start, refine_start=refine_start)
+            return OneCallPlanner(self, fresh_start=fresh_start, warm_start=warm_start, refine_start=refine_start,
+                                  fresh_nfe=fresh_nfe, sampler=sampler)
         return TensorDictSequential(*self.routing_pipeline(), ChunkSampler(
             self, nfe=nfe, sampler=sampler, fresh_start=fresh_start, warm_start=warm_start, refine_start=refine_start,
-            routed=True))
+            fresh_nfe=fresh_nfe, routed=True))
 
     @torch.no_grad()
     def route(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

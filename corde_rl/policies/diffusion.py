@@ -104,12 +104,12 @@ class DiffusionPolicy(nn.Module):
         return self.action_normalizer.unnormalize(x)
 
     def make_planner(self, *, nfe: int | None = None, sampler: str = "ancestral", fresh_start: float | None = None,
-                     warm_start: float | None = None, refine_start: float | None = None):
+                     warm_start: float | None = None, refine_start: float | None = None, fresh_nfe: int | None = None):
         """observation [, warm_chunk] -> action_plan: this policy's chunk sampler as a TensorDict module."""
         from corde_rl.modules.inference import ChunkSampler
 
         return ChunkSampler(self, nfe=nfe, sampler=sampler, fresh_start=fresh_start, warm_start=warm_start,
-                            refine_start=refine_start)
+                            refine_start=refine_start, fresh_nfe=fresh_nfe)
 
     def predict_action(self, observation: torch.Tensor, **kwargs) -> tuple[torch.Tensor, torch.Tensor]:
         """(the executed slice [B, n_action_steps, A], the full chunk [B, horizon, A])."""

@@ -5,7 +5,8 @@ The same plan as the TensorDict pipeline (ObservationInputs -> ConceptPrior -> R
 ChunkSampler), the same noise from the same generator, with none of its per-plan plumbing: the observation
 normalised once, the expert chosen as argmax(h_psi + beta log p_struct) (top-1 of the selector's softmax),
 one pass of the chosen experts' merged weights, and the one-step DDIM jump from scalars computed once.
-``ChunkedActor`` calls ``plan`` directly, so a replan builds no TensorDict.
+``ChunkedActor`` calls ``plan`` directly, so a replan builds no TensorDict. A fresh plan of ``fresh_nfe`` > 1
+calls runs the routed chain (``CoRDEPolicy.sample_routed``) on the chosen experts.
 """
 import torch
 from tensordict import TensorDictBase
@@ -19,11 +20,15 @@ class OneCallPlanner(TensorDictModuleBase):
     """observation [, warm_chunk] [, plan_noise] -> action_plan [B, H, A] for a top-1 ``CoRDEPolicy``."""
 
     def __init__(self, policy, *, fresh_start: float | None = None, warm_start: float | None = None,
-                 refine_start: float | None = None, observation_key="observation", plan_key="action_plan"):
+                 refine_start: float | None = None, fresh_nfe: int | None = None, sampler: str = "ddim",
+                 observation_key="observation", plan_key="action_plan"):
         super().__init__()
         if policy.top_k != 1:
             raise ValueError(f"the one-call planner serves top-1 routing, the policy has top_k={policy.top_k}")
-        self.policy = policy
+        if fresh_nfe is not None and int(fresh_nfe) < 1:
+            raise ValueError(f"fresh_nfe must be >= 1 or None, got {fresh_nfe}")
+        self.policy, self.sampler = policy, sampler
+        self.fresh_nfe = None if fresh_nfe is None else int(fresh_nfe)
         self.fresh_start = check_fraction(fresh_start, "fresh_start")
         self.warm_start = check_fraction(warm_start, "warm_start")
         self.refine_start = check_fraction(refine_start, "refine_start")
@@ -78,6 +83,11 @@ class OneCallPlanner(TensorDictModuleBase):
                 raise ValueError("a warm_chunk was passed but this planner has warm_start=None")
             x_init = teacher.action_normalizer.normalize(warm_chunk).clamp(-1, 1)
             x = self._jump(x_init, obs_norm, index, self.warm_start, noise)
+        elif self.fresh_nfe not in (None, 1):
+            chain = policy.sample_routed(observation, index[:, None], torch.ones_like(index[:, None], dtype=obs_norm.dtype),
+                                         nfe=self.fresh_nfe, sampler=self.sampler, fresh_start=self.fresh_start,
+                                         generator=self._generator.get(obs_norm.device), noise=noise)
+            x = teacher.action_normalizer.normalize(chain)
         elif self.fresh_start is not None:
             x = self._jump(torch.zeros_like(obs_norm[:, :1, :1]), obs_norm, index, self.fresh_start, noise)
         else:

@@ -86,8 +86,10 @@ class VDDPolicy(nn.Module):
         chunk = self.net.component_mean(obs, index[:, 0])
         return self.action_normalizer.unnormalize(chunk.clamp(-self.clip_sample, self.clip_sample))
 
-    def make_planner(self, *, nfe=None, sampler: str = "ancestral", fresh_start=None, warm_start=None, refine_start=None):
-        """observation -> action_plan (one call; the diffusion settings, refine_start too, are accepted and unused)."""
+    def make_planner(self, *, nfe=None, sampler: str = "ancestral", fresh_start=None, warm_start=None, refine_start=None,
+                     fresh_nfe=None):
+        """observation -> action_plan (one call; the diffusion settings, refine_start and fresh_nfe too, are accepted
+        and unused)."""
         from corde_rl.modules.inference import ChunkSampler
 
         return ChunkSampler(self, nfe=nfe, sampler=sampler, fresh_start=fresh_start, warm_start=warm_start)

@@ -15,17 +15,19 @@ def policy(**kw):
     return CoRDEPolicy(teacher=teacher, experts=experts, concept_prior=prior, router=router, **kw).eval()
 
 
-SCHEMES = [dict(fresh_start=0.8, warm_start=0.2), dict(warm_start=0.3), dict(fresh_start=0.5, refine_start=0.3)]
+SCHEMES = [dict(fresh_start=0.8, warm_start=0.2), dict(warm_start=0.3), dict(fresh_start=0.5, refine_start=0.3),
+           dict(fresh_start=0.8, warm_start=0.2, fresh_nfe=2, sampler="ancestral")]
 
 
 @pytest.mark.parametrize("merged", [True, False])
-@pytest.mark.parametrize("scheme", SCHEMES, ids=["fresh+warm", "from noise", "refined"])
+@pytest.mark.parametrize("scheme", SCHEMES, ids=["fresh+warm", "from noise", "refined", "2-call fresh"])
 def test_one_call_plans_are_the_pipelines_plans(scheme, merged):
     torch.manual_seed(0)
     p = policy(merged=merged)
     obs, warm, held = torch.randn(24, 2, 4), torch.randn(24, 8, 2) * 0.5, torch.randn(24, 8, 2)
-    fast = p.make_planner(nfe=1, sampler="ddim", **scheme)
-    slow = p.make_planner(nfe=1, sampler="ddim", one_call=False, **scheme)
+    scheme = {"sampler": "ddim"} | scheme
+    fast = p.make_planner(nfe=1, **scheme)
+    slow = p.make_planner(nfe=1, one_call=False, **scheme)
     assert isinstance(fast, OneCallPlanner) and not isinstance(slow, OneCallPlanner)
     assert len(set(p.route(obs)[0][:, 0].tolist())) > 1  # rows on several experts
     inputs = [{}, {"plan_noise": held}] + ([{"warm_chunk": warm}] if "warm_start" in scheme else [])
@@ -74,3 +76,26 @@ def test_other_schemes_and_swapped_modules_keep_the_pipeline():
     fast = p.make_planner(nfe=1, fresh_start=0.8)
     with pytest.raises(ValueError, match="warm_start=None"):
         fast(TensorDict({"observation": torch.randn(2, 2, 4), "warm_chunk": torch.zeros(2, 8, 2)}, [2]))
+
+
+@pytest.mark.parametrize("one_call", [True, False])
+def test_fresh_nfe_calls_the_network_that_often_for_a_fresh_plan_and_once_for_a_warm_replan(one_call):
+    p = policy(merged=True)
+    calls = []
+    hook = p.experts.trunk.register_forward_hook(lambda *_: calls.append(1))
+    planner = p.make_planner(nfe=1, fresh_nfe=2, sampler="ancestral", fresh_start=0.8, warm_start=0.2,
+                             one_call=one_call)
+    obs = torch.randn(3, 2, 4)
+    fresh = planner(TensorDict({"observation": obs}, [3]))["action_plan"]
+    assert len(calls) == 2
+    planner(TensorDict({"observation": obs, "warm_chunk": fresh}, [3]))
+    assert len(calls) == 3
+    hook.remove()
+    # the middle step of an ancestral chain adds noise: two seeds, two plans from one noise
+    held = torch.randn(3, 8, 2)
+    plans = []
+    for seed in (0, 1):
+        planner.manual_seed(seed) if one_call else [m.manual_seed(seed) for m in planner.modules()
+                                                    if hasattr(m, "manual_seed")]
+        plans.append(planner(TensorDict({"observation": obs, "plan_noise": held}, [3]))["action_plan"])
+    assert (plans[0] - plans[1]).abs().max() > 1e-3

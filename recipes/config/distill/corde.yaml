@@ -40,6 +40,7 @@ top_k: 1
 tasks: null          # multi-task: distil on these tasks' demos only, e.g. [reach-v3, push-v3] (null: all)
 eval:                 # CoRDE's own sampling; a null key takes eval/*'s value (the teacher keeps eval/*)
   nfe: 1
+  fresh_nfe: null     # calls for an episode's first plan (null: eval's, else nfe); 2 ancestral: the SDE's noise between
   sampler: ddim
   n_action_steps: 1   # a one-call plan is cheap enough to replan at every step
   refine_start: null  # e.g. 0.2: each plan refined once from its own re-noised version (NFE + 1)

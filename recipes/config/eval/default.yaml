@@ -1,6 +1,7 @@
 n_episodes: 480       # rollouts per seed, as in D3IL
 seeds: [0, 1, 2]
 nfe: 64               # the teacher's default: every training step, ancestral
+fresh_nfe: null       # calls for a plan without a warm chunk (the episode's first; null: nfe)
 sampler: ancestral    # ancestral (SDE) or ddim (ODE)
 plot: true
 warm_start: 0.3       # replans start from the rest of the previous plan noised to 30% of the schedule

@@ -91,12 +91,10 @@ def code_identity(roots, shallow=()) -> dict:
     """{"source": hash of the files reached, "files": how many, "versions": {package: version}}."""
     modules, external = closure(tuple(sorted(roots)))
     digest = hashlib.sha256()
-    files = sorted({module_file(m) for m in modules} | {module_file(m) for m in shallow})
-    root = Path(module_file("corde_rl")).parent.parent
-    for path in files:
-        rel = path.relative_to(root) if path.is_relative_to(root) else path.name
-        digest.update(str(rel).encode() + b"\0" + path.read_bytes() + b"\0")
-    return {"source": digest.hexdigest()[:12], "files": len(files), "versions": package_versions(external)}
+    named = sorted(set(modules) | set(shallow))  # by module name: the same code hashes alike wherever it is checked out
+    for name in named:
+        digest.update(name.encode() + b"\0" + module_file(name).read_bytes() + b"\0")
+    return {"source": digest.hexdigest()[:12], "files": len(named), "versions": package_versions(external)}
 
 
 def script_identity(path) -> dict:

@@ -107,6 +107,31 @@ def test_the_source_hash_follows_imports_and_ignores_the_rest(tmp_path, monkeypa
     assert identity() != base
 
 
+def test_the_source_hash_is_the_same_wherever_the_code_is_checked_out(tmp_path, monkeypatch):
+    """Two checkouts of one package (a worktree beside the install, a package mapped from another folder
+    name) give one identity; a changed file gives another."""
+    import sys
+
+    from corde_rl.utils import source_hash
+
+    monkeypatch.setattr(source_hash, "PROJECT_PACKAGES", ("corde_envs_probe",))
+    identities = []
+    for where, text in (("one/deep/checkout", "X = 1\n"), ("two", "X = 1\n"), ("three", "X = 2\n")):
+        pkg = tmp_path / where / "corde_envs_probe"
+        pkg.mkdir(parents=True)
+        (pkg / "__init__.py").write_text("")
+        (pkg / "a.py").write_text("from corde_envs_probe import c\n")
+        (pkg / "c.py").write_text(text)
+        monkeypatch.syspath_prepend(str(tmp_path / where))
+        for name in [m for m in sys.modules if m.startswith("corde_envs_probe")]:
+            sys.modules.pop(name)
+        source_hash.closure.cache_clear()
+        source_hash.module_file.cache_clear()
+        assert source_hash.module_file("corde_envs_probe.a").is_relative_to(tmp_path / where)
+        identities.append(source_hash.code_identity(["corde_envs_probe.a"])["source"])
+    assert identities[0] == identities[1] != identities[2]
+
+
 def test_two_processes_asking_for_one_artefact_build_it_once(tmp_path):
     import subprocess
     import sys

@@ -447,11 +447,18 @@ class Builder:
 
         loss = CoRDELoss(d.data_weight, d.loss_weighting, teacher.schedule, d.router_target)
         hook = MappingUpdate(policy.prior, alpha=d.mapping_alpha, eta=d.mapping_eta, warmup=mapping_warmup)
+        buffer, hooks = self.replay_buffer(d.batch_size, task_weights), [hook]
+        if d.onpolicy_fraction > 0:  # the student's own warm replans in every batch, from onpolicy_start on
+            from corde_rl.training.on_policy import OnPolicyReplans
+
+            buffer = OnPolicyReplans(policy, self.task, buffer, fraction=d.onpolicy_fraction, start=d.onpolicy_start,
+                                     every=d.onpolicy_every, episodes=d.onpolicy_episodes, device=self.device,
+                                     sampling=self.eval_sampling(d.sampling().given()), seed=key["seed"])
+            hooks.append(buffer)
         with timed_training(path, steps=steps):
-            train_corde(self.corde_pipeline(policy, d), loss, policy=policy,
-                        buffer=self.replay_buffer(d.batch_size, task_weights), steps=steps,
+            train_corde(self.corde_pipeline(policy, d), loss, policy=policy, buffer=buffer, steps=steps,
                         lr_experts=d.lr_experts, lr_router=d.lr_router, cosine_lr=d.cosine_lr,
-                        hooks=[hook], logger=self.logger, device=self.device, progress=self.progress,
+                        hooks=hooks, logger=self.logger, device=self.device, progress=self.progress,
                         frozen_experts=frozen_experts, checkpoint=self.checkpoint_spec(resume, "corde", key))
         save_checkpoint(path / "corde.pt", policy, kind="corde", config=key, extra={"eval": d.sampling().given()},
                         task=self.task.name)

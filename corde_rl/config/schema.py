@@ -378,6 +378,10 @@ class DistillConfig(Config):
     replan_fraction: float = of("target", 0.0)
     replan_start: float = of("target", 0.2)
     replan_shift: int = of("target", 4)
+    onpolicy_fraction: float = of("target", 0.0)
+    onpolicy_start: int = of("target", 1000)
+    onpolicy_every: int = of("target", 250)
+    onpolicy_episodes: int = of("target", 96)
     mapping_init: str = of("mapping_init", "assignment")
     mapping_init_peak: float = of("mapping_init", 0.5)
     mapping_init_noise: float = of("mapping_init", 0.0)
@@ -427,7 +431,13 @@ class DistillConfig(Config):
         need(self, "replan_fraction", self.fresh_fraction + self.replan_fraction <= 1.0,
              f"+ distill.fresh_fraction={self.fresh_fraction} must be <= 1 (shares of one batch)")
         fraction(self, "replan_start")
-        positive(self, "replan_shift")
+        positive(self, "replan_shift", "onpolicy_every", "onpolicy_episodes")
+        in_unit(self, "onpolicy_fraction")
+        at_least(self, "onpolicy_start", low=0)
+        need(self, "onpolicy_start", self.onpolicy_fraction == 0 or self.onpolicy_start < self.steps,
+             f"must be below distill.steps={self.steps} (no on-policy rows would be used)")
+        need(self, "onpolicy_fraction", self.onpolicy_fraction == 0 or self.eval.warm_start is not None,
+             "needs warm-started replans (distill.eval.warm_start): the rows are the student's warm replans")
         need(self, "fresh_target", self.fresh_target == "fresh_start" or self.target_steps > 1,
              "=pure_noise needs distill.target_steps > 1 (the teacher's chain from noise)")
         in_unit(self, "mapping_eta")

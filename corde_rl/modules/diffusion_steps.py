@@ -41,26 +41,32 @@ class _Noising(nn.Module):
                 raise ValueError(f"{name}_step must be in [0, {steps - 1}] when {name}_fraction > 0, got {step}")
         if fresh_fraction + replan_fraction > 1.0:
             raise ValueError(f"fresh_fraction + replan_fraction must be <= 1, got {fresh_fraction} + {replan_fraction}")
-        if replan_fraction > 0 and not 1 <= replan_shift < policy.horizon:
+        if replan_step is not None and not 1 <= replan_shift < policy.horizon:
             raise ValueError(f"replan_shift must be in [1, horizon={policy.horizon}), got {replan_shift}")
         self.low, self.high, self.fresh_step, self.fresh_fraction = low, high, fresh_step, fresh_fraction
         self.replan_step, self.replan_fraction, self.replan_shift = replan_step, replan_fraction, replan_shift
         self.chain_start, self.last_step = chain_start, steps - 1
 
-    def forward(self, action):
+    def forward(self, action, replan_row=None):
         t = randint_rows(self.low, self.high, n=action.shape[0], device=action.device)
         noise = randn_rows_like(action)
         noisy = self.schedule.add_noise(action, noise, t)
-        if self.fresh_fraction == 0 and self.replan_fraction == 0:
+        if self.fresh_fraction == 0 and self.replan_fraction == 0 and replan_row is None:
             return (t, noise, noisy, t, noisy) if self.chain_start else (t, noise, noisy)
         draw = rand_rows(action.shape[0], device=action.device)
         as_rows = lambda flag: flag.reshape(-1, *([1] * (action.dim() - 1)))  # noqa: E731
         # rows shaped as an inference replan: the plan made replan_shift steps ago (the chunk, shifted and
-        # padded as ChunkedActor passes it), noised to the warm start's step
+        # padded as ChunkedActor passes it, clamped as the sampler clamps it), noised to the warm start's step;
+        # ``replan_row`` marks rows whose action is such a plan by construction (a rollout's own)
         replan = (draw >= self.fresh_fraction) & (draw < self.fresh_fraction + self.replan_fraction)
-        if self.replan_fraction > 0:
+        if replan_row is not None:
+            if self.replan_step is None:
+                raise ValueError("'replan_row' rows need replan_step (make_corde_pipeline's replan_start)")
+            replan = replan | replan_row.reshape(replan.shape)
+            draw = torch.where(replan, torch.ones_like(draw), draw)  # not also a fresh row
+        if replan.any():
             t = torch.where(replan, torch.full_like(t, self.replan_step), t)
-            warm = self.schedule.add_noise(shift_plan(action, self.replan_shift), noise, t)
+            warm = self.schedule.add_noise(shift_plan(action, self.replan_shift).clamp(-1, 1), noise, t)
             noisy = torch.where(as_rows(replan), warm, noisy)
         # rows that start a plan from noise alone, as the sampler's fresh_start does
         fresh = draw < self.fresh_fraction
@@ -95,7 +101,8 @@ class NoisingStep(CoRDEModule):
         out_keys = list(out_keys) + (list(CHAIN_KEYS) if chain_start else [])
         noising = _Noising(policy, t_range, fresh_step, fresh_fraction, chain_start, replan_step=replan_step,
                            replan_fraction=replan_fraction, replan_shift=replan_shift)
-        super().__init__(noising, in_keys=list(in_keys), out_keys=out_keys)
+        super().__init__(noising, in_keys=list(in_keys) + ["replan_row"], out_keys=out_keys,
+                         strict=False)  # replan_row: optional
 
 
 class _FrozenTeacher(nn.Module):

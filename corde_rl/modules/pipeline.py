@@ -38,6 +38,8 @@ def make_corde_pipeline(policy, *, lambda_max: float = 4.0, lambda_mode: str = "
     ``replan_fraction`` of the rows are shaped as a warm replan after ``replan_shift`` executed actions
     (the chunk shifted and padded with its last action, noised to ``replan_start`` of the schedule, as
     ``ChunkedActor`` with ``warm_start=replan_start`` passes it); their target is the teacher's chain from it.
+    A batch's ``replan_row`` [B] (optional) marks rows whose ``action`` is a plan of the student's own rollouts
+    (``corde_rl.training.on_policy``): replan rows too, whatever the fractions.
     """
     if fresh_target not in FRESH_TARGETS:
         raise ValueError(f"fresh_target must be one of {FRESH_TARGETS}, got '{fresh_target}'")
@@ -45,7 +47,7 @@ def make_corde_pipeline(policy, *, lambda_max: float = 4.0, lambda_mode: str = "
     teacher = policy.teacher
     fresh_step = None if fresh_start is None else teacher.start_step(float(fresh_start), "fresh_start")
     t_range = None if fresh_step is None else (0, fresh_step + 1)
-    replan_step = teacher.start_step(float(replan_start), "replan_start") if replan_fraction > 0 else None
+    replan_step = teacher.start_step(float(replan_start), "replan_start")  # also for batches' own replan_row rows
     return TensorDictSequential(
         PolicyInputs(teacher),
         policy.concept_prior,

@@ -59,6 +59,7 @@ class ChunkedActor(TensorDictModuleBase):
         self.out_keys = [action_key, "action_chunk", "chunk_step"] + held
         self.warm_start = warm_start
         self._noise_generator = SeededGenerator()
+        self.on_replan = None  # on_replan(observation, previous plan) at every warm replan (e.g. to record them)
 
     @property
     def hold_noise(self) -> bool:
@@ -90,6 +91,8 @@ class ChunkedActor(TensorDictModuleBase):
     def _replan(self, obs, chunk, rows, warm: bool, noise=None) -> None:
         if not rows.any():
             return
+        if warm and self.on_replan is not None:
+            self.on_replan(obs[rows], chunk[rows])
         warm_chunk = shift_plan(chunk[rows], self.n_action_steps) if warm else None
         plan = getattr(self.planner, "plan", None)  # a planner on plain tensors: no TensorDict per replan
         if plan is not None:

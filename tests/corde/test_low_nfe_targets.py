@@ -84,7 +84,7 @@ def test_replan_rows_hold_the_shifted_padded_chunk_noised_to_the_warm_step_and_c
     td = step(batch(600).set("action_norm", action.clone()))
     t, noise = td["timestep"], td["noise"]
     ab = teacher.schedule.alpha_bar(torch.tensor(4))
-    warm = ab.sqrt() * shift_plan(action, 3) + (1 - ab).sqrt() * noise
+    warm = ab.sqrt() * shift_plan(action, 3).clamp(-1, 1) + (1 - ab).sqrt() * noise  # clamped as the sampler does
     is_warm = torch.isclose(td["noisy_action"], warm, atol=1e-6).flatten(1).all(-1)
     fresh = torch.isclose(td["noisy_action"], (1 - teacher.schedule.alpha_bar(torch.tensor(12))).sqrt() * noise,
                           atol=1e-6).flatten(1).all(-1)
@@ -96,6 +96,7 @@ def test_replan_rows_hold_the_shifted_padded_chunk_noised_to_the_warm_step_and_c
     assert torch.equal(td["chain_start"][is_warm], td["noisy_action"][is_warm])  # the chain from the warm input
     assert torch.equal(td["chain_timestep"][is_warm], t[is_warm])
     assert (shift_plan(action, 3) - action).abs()[:, -3:].max() > 0.1  # the padded tail differs from the chunk's
+    assert (action.abs() > 1).any()
     with pytest.raises(ValueError, match="replan_fraction"):
         NoisingStep(teacher, fresh_step=12, fresh_fraction=0.7, replan_step=4, replan_fraction=0.4, replan_shift=3)
     with pytest.raises(ValueError, match="replan_shift"):
@@ -112,3 +113,24 @@ def test_no_replan_rows_leaves_the_batches_as_they_were():
         outs.append(NoisingStep(teacher, **kwargs, **extra)(batch(64).set("action_norm", action.clone())))
     for key in ("timestep", "noise", "noisy_action", "chain_timestep", "chain_start"):
         assert torch.equal(outs[0][key], outs[1][key])
+
+
+def test_rows_marked_replan_row_are_replans_whatever_the_fractions():
+    from corde_rl.diffusion import shift_plan
+
+    teacher, *_ = build()
+    step = NoisingStep(teacher, t_range=(0, 13), fresh_step=12, fresh_fraction=0.5, chain_start=True,
+                       replan_step=4, replan_fraction=0.0, replan_shift=3)
+    action = torch.rand(200, 8, 2) * 2 - 1
+    marked = torch.arange(200) % 4 == 0
+    td = step(batch(200).set("action_norm", action.clone()).set("replan_row", marked))
+    ab = teacher.schedule.alpha_bar(torch.tensor(4))
+    warm = ab.sqrt() * shift_plan(action, 3) + (1 - ab).sqrt() * td["noise"]
+    assert (td["timestep"][marked] == 4).all()
+    torch.testing.assert_close(td["noisy_action"][marked], warm[marked])
+    assert torch.equal(td["chain_start"][marked], td["noisy_action"][marked])
+    rest = td["timestep"][~marked]
+    assert ((rest == 12).float().mean() - 0.5).abs() < 0.15 and (rest != 4).sum() > 100  # the others as before
+    unmarked = NoisingStep(teacher, t_range=(0, 13), fresh_step=12, fresh_fraction=0.5)
+    with pytest.raises(ValueError, match="replan_step"):
+        unmarked(batch(200).set("action_norm", action.clone()).set("replan_row", marked))

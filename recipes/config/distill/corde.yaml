@@ -29,6 +29,10 @@ replan_fraction: 0.0   # share of each batch shaped as a warm replan: the chunk 
                        # padded with its last action, noised to replan_start (the teacher's chain from it as target)
 replan_start: 0.2      # match distill.eval.warm_start
 replan_shift: 4        # match the actions executed per plan (distill.eval.n_action_steps)
+onpolicy_fraction: 0.0 # share of each batch from the student's own warm replans (DAgger-style; 0: none), rolled
+onpolicy_start: 1000   # out at its distill.eval scheme from this step on, every onpolicy_every steps,
+onpolicy_every: 250    # onpolicy_episodes episodes each time (rows aggregated)
+onpolicy_episodes: 96
 mapping_init: assignment  # concept c leans on one expert (peak mass mapping_init_peak); uniform | identity
 mapping_init_peak: 0.5
 mapping_init_noise: 0.0   # logit noise for mapping_init=uniform

@@ -378,10 +378,10 @@ class DistillConfig(Config):
     replan_fraction: float = of("target", 0.0)
     replan_start: float = of("target", 0.2)
     replan_shift: int = of("target", 4)
-    onpolicy_fraction: float = of("target", 0.0)
-    onpolicy_start: int = of("target", 1000)
-    onpolicy_every: int = of("target", 250)
-    onpolicy_episodes: int = of("target", 96)
+    onpolicy_fraction: float = of("onpolicy", 0.0)
+    onpolicy_start: int = of("onpolicy", 1000)
+    onpolicy_every: int = of("onpolicy", 250)
+    onpolicy_episodes: int = of("onpolicy", 96)
     mapping_init: str = of("mapping_init", "assignment")
     mapping_init_peak: float = of("mapping_init", 0.5)
     mapping_init_noise: float = of("mapping_init", 0.0)
@@ -394,7 +394,7 @@ class DistillConfig(Config):
     eval: DistillEvalConfig = of("inference", None, key=False, factory=DistillEvalConfig)
 
     def part(self, concern: str) -> dict:
-        """The settings of one concern (lora, router, posterior, optim, loss, target, mapping_init, mapping,
+        """The settings of one concern (lora, router, posterior, optim, loss, target, onpolicy, mapping_init, mapping,
         inference, data) as plain values: what the module of that concern is built from."""
         return {f.name: to_plain(getattr(self, f.name)) for f in dataclasses.fields(self)
                 if f.metadata.get("concern") == concern}

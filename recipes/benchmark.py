@@ -2,8 +2,8 @@
 
 `python recipes/benchmark.py` (part=table): every method x seed on the task as resumable cells
 (each finished cell cached; a rerun fills only what is missing), then docs/results.md.
-`python recipes/benchmark.py part=latency`: one action chunk (noise to clean chunk) at each NFE and
-batch size for the teacher, CoRDE and VDD in this one process, with success and entropy at each
+`python recipes/benchmark.py part=latency`: one action chunk (noise to clean chunk, through the planner an
+evaluation actor uses) at each NFE and batch size for the teacher, CoRDE and VDD in this one process, with success and entropy at each
 NFE (checkpoints: given, or those of the seed-0 cells).
 `python recipes/benchmark.py part=experts checkpoint=...`: the K-expert LoRA ensemble in one
 batched pass against a loop over the experts, and merged top-1 against one teacher forward.
@@ -103,6 +103,20 @@ def load_teacher(cfg: DictConfig, device):
     return policy.eval()
 
 
+def plan_call(policy, **sampling):
+    """A fresh plan as an evaluation actor makes it: the policy's planner (CoRDE's one-call planner on tensors at
+    NFE 1, else a TensorDict module), seeded."""
+    from tensordict import TensorDict
+
+    planner = policy.make_planner(**sampling)
+    for module in planner.modules():
+        if hasattr(module, "manual_seed"):
+            module.manual_seed(0)
+    if hasattr(planner, "plan"):
+        return planner.plan
+    return lambda obs: planner(TensorDict({"observation": obs}, batch_size=obs.shape[:1]))["action_plan"]
+
+
 def time_policy(name: str, policy, cfg: DictConfig, device, nfes, eval_cfg, sample_kwargs: dict) -> tuple[dict, list]:
     """Latency of one chunk per NFE and batch size (+ success / entropy per NFE) for one policy."""
     metrics, rows = {}, []
@@ -110,12 +124,18 @@ def time_policy(name: str, policy, cfg: DictConfig, device, nfes, eval_cfg, samp
         run = fresh_plan_nfe(policy, int(nfe), sample_kwargs.get("fresh_start"))  # what a plan really takes
         row = {"nfe": int(nfe), "nfe_run": run}
         nfe = run
+        plan = plan_call(policy, nfe=int(nfe), **sample_kwargs)
         for batch in cfg.latency.batch_sizes:
             obs = torch.randn(int(batch), policy.n_obs_steps, policy.obs_dim, device=device)
-            ms = statistics.median(median_ms(lambda: policy.sample_chunk(obs, nfe=int(nfe), **sample_kwargs),
-                                             cfg.latency.repeats, cfg.latency.warmup, device)
+            ms = statistics.median(median_ms(lambda: plan(obs), cfg.latency.repeats, cfg.latency.warmup, device)
                                    for _ in range(int(cfg.latency.rounds)))  # a burst of load hits one round
             metrics[f"latency_ms_{name}_nfe{nfe}_b{batch}"] = row[f"b{batch}"] = ms
+            choose = getattr(getattr(plan, "__self__", None), "expert", None)  # CoRDE's one-call planner
+            if choose is not None:  # its routing alone: concept encoder, P_CE, router, selection
+                norm = policy.teacher.obs_normalizer.normalize(obs)
+                metrics[f"latency_ms_{name}_route_b{batch}"] = statistics.median(
+                    median_ms(lambda: choose(obs, norm), cfg.latency.repeats, cfg.latency.warmup, device)
+                    for _ in range(int(cfg.latency.rounds)))
         metrics[f"latency_ms_{name}_nfe{nfe}"] = row[f"b{cfg.latency.batch_sizes[0]}"]
         if cfg.latency.quality and eval_cfg is not None:
             sampling = {k: eval_cfg.get(k) for k in SAMPLING_KEYS} | {"nfe": int(nfe)}

@@ -451,7 +451,7 @@ class Builder:
         if d.onpolicy_fraction > 0:  # the student's own warm replans in every batch, from onpolicy_start on
             from corde_rl.training.on_policy import OnPolicyReplans
 
-            buffer = OnPolicyReplans(policy, self.task, buffer, fraction=d.onpolicy_fraction, start=d.onpolicy_start,
+            buffer = OnPolicyReplans(policy, self.task, buffer=buffer, fraction=d.onpolicy_fraction, start=d.onpolicy_start,
                                      every=d.onpolicy_every, episodes=d.onpolicy_episodes, device=self.device,
                                      sampling=self.eval_sampling(d.sampling().given()), seed=key["seed"])
             hooks.append(buffer)

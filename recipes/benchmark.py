@@ -121,7 +121,7 @@ def time_policy(name: str, policy, cfg: DictConfig, device, nfes, eval_cfg, samp
     """Latency of one chunk per NFE and batch size (+ success / entropy per NFE) for one policy."""
     metrics, rows = {}, []
     for nfe in nfes:
-        run = fresh_plan_nfe(policy, int(nfe), sample_kwargs.get("fresh_start"))  # what a plan really takes
+        run = fresh_plan_nfe(policy, int(nfe), fresh_start=sample_kwargs.get("fresh_start"))  # what a plan really takes
         row = {"nfe": int(nfe), "nfe_run": run}
         nfe = run
         plan = plan_call(policy, nfe=int(nfe), **sample_kwargs)
@@ -167,8 +167,9 @@ def step_costs(name: str, policy, sampling: dict, cfg: DictConfig, device) -> di
     out[f"loop_ms_per_step_{name}"] = out[f"loop_ms_per_step_{name}_b{first}"]
     out[f"scheme_{name}"] = dict(sampling) | {
         "n_action_steps": sampling.get("n_action_steps") or policy.n_action_steps,
-        "calls_per_plan": fresh_plan_nfe(policy, sampling.get("nfe"), sampling.get("fresh_start"),
-                                         sampling.get("refine_start"))}
+        "calls_per_plan": fresh_plan_nfe(policy, sampling.get("nfe"), fresh_start=sampling.get("fresh_start"),
+                                         refine_start=sampling.get("refine_start"),
+                                         fresh_nfe=sampling.get("fresh_nfe"))}
     return out
 
 

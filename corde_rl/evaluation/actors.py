@@ -4,7 +4,7 @@ from corde_rl.policies.actor import make_actor
 SAMPLING_KEYS = ("nfe", "fresh_nfe", "sampler", "fresh_start", "warm_start", "refine_start", "n_action_steps", "noise_persistence")
 
 
-def fresh_plan_nfe(policy, nfe: int | None, fresh_start: float | None, refine_start: float | None = None,
+def fresh_plan_nfe(policy, nfe: int | None, *, fresh_start: float | None = None, refine_start: float | None = None,
                    fresh_nfe: int | None = None) -> int:
     """The network calls a fresh plan really takes (``fresh_nfe`` or ``nfe`` steps of the chain below its start,
     + 1 to refine), 1 for VDD."""
@@ -26,8 +26,8 @@ def make_eval_actor(policy, *, seed: int | None = None, **sampling):
     fresh = sampling.get("fresh_start")
     for name in ("nfe", "fresh_nfe"):
         nfe = sampling.get(name)
-        if nfe is not None and fresh is not None and fresh_plan_nfe(policy, nfe, fresh) < int(nfe):
-            available = fresh_plan_nfe(policy, None, fresh)
+        if nfe is not None and fresh is not None and fresh_plan_nfe(policy, nfe, fresh_start=fresh) < int(nfe):
+            available = fresh_plan_nfe(policy, None, fresh_start=fresh)
             raise ValueError(f"eval.{name}={nfe}: a fresh plan from fresh_start={fresh} has only {available} steps "
                              f"below it; ask for at most {available} (or a later fresh_start)")
     rest = {k: v for k, v in sampling.items() if k != "n_action_steps" and v is not None}

@@ -73,8 +73,8 @@ def evaluate_over_seeds(policy, task, *, seeds, n_episodes: int, device="cpu", p
     if not seeds:
         raise ValueError("seeds is empty: give at least one evaluation seed")
     per_seed, results = [], []
-    nfe = fresh_plan_nfe(policy, sampling.get("nfe"), sampling.get("fresh_start"), sampling.get("refine_start"),
-                         sampling.get("fresh_nfe"))
+    nfe = fresh_plan_nfe(policy, sampling.get("nfe"), fresh_start=sampling.get("fresh_start"),
+                         refine_start=sampling.get("refine_start"), fresh_nfe=sampling.get("fresh_nfe"))
     for seed in tqdm(seeds, desc=f"eval nfe={nfe}", mininterval=2.0, disable=not progress):
         res = evaluate_policy(policy, task, n_episodes=n_episodes, seed=seed, device=device, workers=workers,
                               backend=backend, **sampling)

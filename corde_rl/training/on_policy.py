@@ -40,7 +40,7 @@ class OnPolicyReplans:
     collected ones (none before the first collection). Rows from every collection are kept (DAgger's
     aggregate), up to ``capacity`` (the oldest dropped)."""
 
-    def __init__(self, policy, task, buffer, *, fraction: float, start: int, every: int, episodes: int,
+    def __init__(self, policy, task, *, buffer, fraction: float, start: int, every: int, episodes: int,
                  sampling: dict, device="cpu", seed: int = 0, capacity: int = 200_000):
         if not 0.0 < fraction <= 1.0:
             raise ValueError(f"fraction must be in (0, 1], got {fraction}")

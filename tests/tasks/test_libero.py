@@ -148,7 +148,8 @@ def test_scripted_pick_and_place_succeeds(scene):
         scene.reset_sampled(2000 + k)
         episode = run_episode(scene, np.random.default_rng(k), max_steps=280, cfg=DEMO_DEFAULTS)
         wins += episode["success"]
-        assert episode["features"].shape == (episode["steps"], 9 + 14) and np.isfinite(episode["features"]).all()
+        assert episode["features"].shape == (episode["steps"], 9 + 7 * (2 + NEIGHBOUR_SLOTS))
+        assert np.isfinite(episode["features"]).all()
         assert (np.diff(episode["phase"]) >= 0).all()  # stages only advance
     assert wins == 2
 
@@ -184,7 +185,8 @@ def test_libero_hdf5_layout_round_trip(scene, tmp_path):
         assert np.abs(mine["observation"] - theirs["observation"]).max() < 5e-3
         assert np.array_equal(mine["action"], theirs["action"])
     td = get_task("libero_object").read_hdf5(path.parent, None)  # what data.hdf5=FOLDER trains on
-    assert td["observation"].shape == (60, 33) and td["meta", "task"].unique().tolist() == [0]
+    assert td["observation"].shape == (60, get_task("libero_object").obs_dim) == (60, 9 + 7 * 5 + 10)
+    assert td["meta", "task"].unique().tolist() == [0]
     with pytest.raises(ValueError, match="hdf5_obs_keys"):
         get_task("libero_object").read_hdf5(path, ["ee_pos"])
     # a file of another scene (a state of the wrong size) and one without states: named, not misread

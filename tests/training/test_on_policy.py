@@ -47,7 +47,7 @@ class DemoBatches:
 
 def test_batches_take_the_rows_after_the_first_collection_and_resume_alike():
     policy, task = toy_policy(), get_task("avoiding")
-    source = OnPolicyReplans(policy, task, DemoBatches(), fraction=0.25, start=3, every=2, episodes=4,
+    source = OnPolicyReplans(policy, task, buffer=DemoBatches(), fraction=0.25, start=3, every=2, episodes=4,
                              sampling=SCHEME)
     assert not source.sample()["replan_row"].any()
     torch.manual_seed(5)
@@ -64,7 +64,7 @@ def test_batches_take_the_rows_after_the_first_collection_and_resume_alike():
     assert all(tuple(a.flatten().tolist()) in stored for a in out["action"][-4:])
     source(None, 4)
     assert len(source.rows) > first and source.collections == 2  # aggregated
-    resumed = OnPolicyReplans(policy, task, DemoBatches(), fraction=0.25, start=3, every=2, episodes=4,
+    resumed = OnPolicyReplans(policy, task, buffer=DemoBatches(), fraction=0.25, start=3, every=2, episodes=4,
                               sampling=SCHEME)
     resumed.load_state_dict(source.state_dict())
     torch.manual_seed(1)

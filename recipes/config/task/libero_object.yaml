@@ -1,6 +1,6 @@
 # @package _global_
 # LIBERO-Object: ten grocery items, each picked and placed in the basket.
-# State only (the arm, each goal entity's pose, articulated joints, the task's one-hot); LIBERO's own success
+# State only (the arm, each goal entity's pose, the 3 nearest other objects' poses, articulated joints, the one-hot); LIBERO's own success
 # check; evaluation from LIBERO's 50 fixed initial states per task; demos scripted from starts its sampler draws.
 task:
   name: libero_object

@@ -3,7 +3,7 @@ at one network call per plan (+ 1 to refine).
 
 The same plan as the TensorDict pipeline (ObservationInputs -> ConceptPrior -> Router -> ExpertSelector ->
 ChunkSampler), the same noise from the same generator, with none of its per-plan plumbing: the observation
-normalised once, the expert chosen as argmax(h_psi + beta log p_struct) (top-1 of the selector's softmax),
+normalised once, the expert chosen by the selector's rule (top-1 of softmax(h_psi + beta log p_struct)),
 one pass of the chosen experts' merged weights, and the one-step DDIM jump from scalars computed once.
 ``ChunkedActor`` calls ``plan`` directly, so a replan builds no TensorDict. A fresh plan of ``fresh_nfe`` > 1
 calls runs the routed chain (``CoRDEPolicy.sample_routed``) on the chosen experts.
@@ -35,23 +35,26 @@ class OneCallPlanner(TensorDictModuleBase):
         self.observation_key, self.plan_key = observation_key, plan_key
         self.in_keys, self.out_keys = [observation_key], [plan_key]
         self._generator = SeededGenerator()
+        self._levels: dict = {}
 
     def manual_seed(self, seed: int | None) -> None:
         self._generator.manual_seed(seed)
 
     def _alpha_bar(self, fraction: float | None) -> tuple[int, float]:
-        schedule = self.policy.teacher.schedule
-        step = schedule.num_steps - 1 if fraction is None else self.policy.teacher.start_step(fraction)
-        return step, float(schedule.alpha_bar(torch.tensor(step)))
+        """(step, alpha-bar) of a chain started at ``fraction`` (None: the last step), computed once per level."""
+        if fraction not in self._levels:
+            schedule = self.policy.teacher.schedule
+            step = schedule.num_steps - 1 if fraction is None else self.policy.teacher.start_step(fraction)
+            self._levels[fraction] = step, float(schedule.alpha_bar(torch.tensor(step)))
+        return self._levels[fraction]
 
     def expert(self, observation: torch.Tensor, obs_norm: torch.Tensor) -> torch.Tensor:
         """[B] the selector's top-1 expert for each row."""
         policy = self.policy
         concept_probs = policy.prior.encoder(observation)
         struct = concept_probs @ policy.prior.mapping
-        logits = policy.router_net(obs_norm)
-        tiny = torch.finfo(logits.dtype).tiny
-        return (logits + policy.beta * torch.log(struct.clamp_min(tiny))).argmax(-1)
+        index, _ = policy.selector.module(policy.router_net(obs_norm), struct)  # the selector's own rule
+        return index[:, 0]
 
     def _jump(self, x_init, obs_norm, index, level: float | None, noise) -> torch.Tensor:
         """One call from ``x_init`` (None: pure noise) noised to ``level`` straight to a clean plan (normalised)."""

@@ -460,6 +460,12 @@ class Builder:
                         lr_experts=d.lr_experts, lr_router=d.lr_router, cosine_lr=d.cosine_lr,
                         hooks=hooks, logger=self.logger, device=self.device, progress=self.progress,
                         frozen_experts=frozen_experts, checkpoint=self.checkpoint_spec(resume, "corde", key))
+        if d.fuse_steps:  # the exact routing rule distilled into one small net for the one-call planner
+            from corde_rl.training.fuse_routing import FUSION_RECORD, fuse_routing
+            from corde_rl.utils.run_record import write_json
+
+            write_json(path / FUSION_RECORD, fuse_routing(policy, self.replay_buffer(256, task_weights),
+                                                          steps=d.fuse_steps, progress=self.progress))
         save_checkpoint(path / "corde.pt", policy, kind="corde", config=key, extra={"eval": d.sampling().given()},
                         task=self.task.name)
 
@@ -470,7 +476,8 @@ class Builder:
                                 expect_config=key)[0]
         return CoRDEPolicy(teacher=saved.teacher, experts=saved.experts, concept_prior=saved.concept_prior,
                            router=saved.router, beta=d.beta, top_k=d.top_k,  # this run's, checked
-                           merged=d.top_k == 1).eval()
+                           merged=d.top_k == 1,  # a fused router learnt another beta's rule: dropped
+                           fused_router=saved.fused_router if d.beta == saved.beta else None).eval()
 
     def grown_corde(self, base, *, base_fingerprint: str, teacher, encoder, old_tasks, retrain: bool = False):
         """``cfg.incremental.new_experts`` experts grown on ``base`` (a CoRDE distilled on ``old_tasks``) for

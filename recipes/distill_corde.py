@@ -4,6 +4,8 @@ Demos -> teacher -> concept encoder -> CoRDE (each cached by its fingerprint) ->
 teacher evaluated on the same seeds; corde.pt, metrics.json and the routing pictures in the run dir.
 """
 
+import json
+
 import hydra
 import numpy as np
 import torch
@@ -14,9 +16,10 @@ from tensordict import TensorDict
 from corde_rl.builders import Builder, start_run
 from corde_rl.evaluation.pictures import save_rollout_artefacts
 from corde_rl.evaluation.rollout_routing import rollout_report
-from corde_rl.metrics.expert_usage import plot_concepts_experts_tasks
+from corde_rl.metrics.expert_usage import plot_concepts_experts_tasks, rollout_experts
 from corde_rl.metrics.plots import plot_mapping
 from corde_rl.metrics.routing import mapping_information, routing_diagnostics
+from corde_rl.training.fuse_routing import FUSION_RECORD
 from corde_rl.utils import seed_everything
 from corde_rl.utils.checkpoint import copy_checkpoint
 from corde_rl.utils.timing import median_ms
@@ -61,8 +64,9 @@ def main(cfg: DictConfig) -> dict:
     summary, per_seed, results = b.evaluate(policy, corde_sampling)
     save_rollout_artefacts(b.task, results[0], run_dir=run_dir,
                            title=f"CoRDE: success {per_seed[0]['success_rate']:.2f}", plot=False)
-    rollout = rollout_report(policy.route, policy.experts.n_experts, task=b.task, result=results[0],
-                             run_dir=run_dir, device=device)
+    fused = policy.fused_router is not None and corde_sampling["nfe"] == 1  # the one-call planner routes fused
+    rollout = rollout_report(policy.route_fused if fused else policy.route, policy.experts.n_experts, task=b.task,
+                             result=results[0], run_dir=run_dir, device=device)
     if "usage_per_task" in rollout:  # concepts x experts x tasks in one picture
         per_task = concepts_by_task(b, policy, device)
         rollout["concepts_per_task"] = {name: row.tolist() for name, row in zip(b.task.groups, per_task)}
@@ -82,6 +86,12 @@ def main(cfg: DictConfig) -> dict:
                                      20, 3, device),
         "nfe_sweep": sweep, "rollout_routing": rollout, "fingerprints": b.fingerprints,
         "per_seed": per_seed} | {f"teacher_{k}": v for k, v in teacher_summary.items()}
+    if fused:  # the fused router against the exact rule: on demo windows (at fusion) and along the rollouts
+        exact, approx = (np.concatenate(rollout_experts(route, results[0], device)) for route in (policy.route,
+                                                                                                 policy.route_fused))
+        metrics["fused_routing"] = json.loads((b.corde_path.parent / FUSION_RECORD).read_text()) | {
+            "rollout_agreement": float((exact == approx).mean())}
+        metrics["params_fused_router"] = count(policy.fused_router.parameters())
     metrics["experts_over_trunk"] = metrics["params_experts"] / metrics["params_trunk"]
     metrics["params_trainable"] = metrics["params_experts"] + metrics["params_router"]
     metrics["params_total"] = metrics["params_trainable"] + metrics["params_trunk"] + count(encoder.parameters())
@@ -93,6 +103,10 @@ def main(cfg: DictConfig) -> dict:
                   f"{m.get('task_entropy', float('nan')):>11.3f} ± {m.get('task_entropy_std', float('nan')):.3f}")
     print(f"H_route {routing['h_route']:.3f}  H_post {routing['h_post']:.3f}  PPL {routing['ppl']:.2f}  "
           f"I(c;z)/H(c) of P_CE {routing['mapping_information']:.3f}  experts/trunk params {metrics['experts_over_trunk']:.3f}")
+    if fused:
+        f = metrics["fused_routing"]
+        print(f"fused router: top-1 as the exact rule on {f['agreement']:.3f} of demo windows, "
+              f"{f['rollout_agreement']:.3f} of rollout steps")
     print(f"rollouts (seed {per_seed[0]['seed']}): expert usage min {rollout['usage_min']:.3f}, "
           f"PPL {rollout['ppl']:.2f}, NMI(active expert, phase) {rollout.get('stage_nmi', float('nan')):.3f}"
           + (f", NMI(active expert, task) {rollout['task_nmi']:.3f}" if "task_nmi" in rollout else ""))

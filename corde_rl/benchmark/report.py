@@ -21,7 +21,11 @@ LABELS = {"diffusion_policy": "Diffusion Policy (teacher)", "vdd": "VDD", "evide
           "oracle_no_assignment": "oracle concepts, no assignment start",
           "diffusion_policy_fresh": "Diffusion Policy (teacher), fresh plans", "corde_fresh": "CoRDE, fresh plans",
           "diffusion_policy_fresh_correlated": "Diffusion Policy (teacher), fresh plans, correlated noise",
-          "corde_fresh_correlated": "CoRDE, fresh plans, correlated noise"}
+          "corde_fresh_correlated": "CoRDE, fresh plans, correlated noise",
+          "diffusion_policy_corde_scheme": "Diffusion Policy (teacher) at CoRDE's scheme",
+          "corde_teacher_cadence": "CoRDE at the teacher's cadence (not trained for it)",
+          "corde_cadence": "CoRDE distilled for the teacher's cadence (distill=cadence)",
+          "diffusion_policy_cadence": "Diffusion Policy (teacher) at distill=cadence's scheme"}
 # the paper's ablation figures (its hardware and data), never ours; per-task figures: Task.paper_figures
 PAPER_PPL = {"corde": 3.6, "identity_pce": 2.3, "fixed_lambda": 1.4, "evidence_only": 2.9, "router_e2e": 1.1}
 MAIN = ("diffusion_policy", "vdd", "evidence_only", "corde")
@@ -29,6 +33,9 @@ ABLATIONS = ("corde", "evidence_only", "no_assignment", "score_evidence", "paper
              "oracle_no_assignment", "fixed_lambda", "evidence_only_random_b", "router_e2e", "beta0")
 # the same models, every plan from noise (no warm start), with independent or AR(1)-correlated plan noise
 FRESH = ("diffusion_policy_fresh", "corde_fresh", "diffusion_policy_fresh_correlated", "corde_fresh_correlated")
+# each policy at its own default scheme and at the other's
+LIKE_FOR_LIKE = ("diffusion_policy", "diffusion_policy_corde_scheme", "corde", "corde_teacher_cadence", "corde_cadence",
+                 "diffusion_policy_cadence")
 
 
 def by_method(results: dict) -> dict:
@@ -256,13 +263,14 @@ def write_report(task, results: dict, *, seeds, latency: dict | None, report: Pa
                      f"{scheme(rows)} | {len(rows)}/{n_seeds} | {paper[0] if paper else '—'} | "
                      f"{paper[1] if paper else '—'} |")
     lines += [""] + comparisons(grouped)
-    lines += ["## Without warm starts (the same teacher and CoRDE models, every plan from noise)", "",
-              "| method | success | task entropy | execution | seeds |", "|---|---|---|---|---|"]
-    for m in FRESH:
-        rows = grouped.get(m, [])
-        lines.append(f"| {label(m)} | {fmt(mean_std(rows, 'success_rate'))} | {fmt(mean_std(rows, 'task_entropy'))} | "
-                     f"{scheme(rows)} | {len(rows)}/{n_seeds} |")
-    lines.append("")
+    for title, methods in (("Like for like (each policy at its own default scheme and at the other's)", LIKE_FOR_LIKE),
+                           ("Without warm starts (the same teacher and CoRDE models, every plan from noise)", FRESH)):
+        lines += [f"## {title}", "", "| method | success | task entropy | execution | seeds |", "|---|---|---|---|---|"]
+        for m in methods:
+            rows = grouped.get(m, [])
+            lines.append(f"| {label(m)} | {fmt(mean_std(rows, 'success_rate'))} | "
+                         f"{fmt(mean_std(rows, 'task_entropy'))} | {scheme(rows)} | {len(rows)}/{n_seeds} |")
+        lines.append("")
     bars = plot_bars(grouped, MAIN + ABLATIONS[1:], figures / "benchmark_bars.png")
     lines += ["", f"![success and entropy per method]({bars.name})", "", "## Inference latency", ""]
     lines += latency_section(latency)

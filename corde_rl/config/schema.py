@@ -382,6 +382,7 @@ class DistillConfig(Config):
     onpolicy_start: int = of("onpolicy", 1000)
     onpolicy_every: int = of("onpolicy", 250)
     onpolicy_episodes: int = of("onpolicy", 96)
+    fuse_steps: int = of("fuse", 0)  # > 0: a fused router distilled from the exact rule after training (one-call plans)
     mapping_init: str = of("mapping_init", "assignment")
     mapping_init_peak: float = of("mapping_init", 0.5)
     mapping_init_noise: float = of("mapping_init", 0.0)
@@ -404,9 +405,11 @@ class DistillConfig(Config):
         return self.eval.sampling(self.fresh_start)
 
     def cache_key(self) -> dict:
-        """What shapes a distilled CoRDE (every field the schema marks as keyed; ``tasks`` only when set)."""
+        """What shapes a distilled CoRDE (every field the schema marks as keyed; ``tasks`` and ``fuse_steps`` only
+        when set)."""
         return {f.name: to_plain(getattr(self, f.name)) for f in dataclasses.fields(self)
-                if f.metadata.get("key", True) and not (f.name == "tasks" and self.tasks is None)}
+                if f.metadata.get("key", True) and not (f.name == "tasks" and self.tasks is None)
+                and not (f.name == "fuse_steps" and self.fuse_steps == 0)}  # unset: the keys of before
 
     def check(self) -> None:
         at_least(self, "seed", low=0, null="the run's seed")
@@ -432,6 +435,9 @@ class DistillConfig(Config):
              f"+ distill.fresh_fraction={self.fresh_fraction} must be <= 1 (shares of one batch)")
         fraction(self, "replan_start")
         positive(self, "replan_shift", "onpolicy_every", "onpolicy_episodes")
+        at_least(self, "fuse_steps", low=0)
+        need(self, "fuse_steps", self.fuse_steps == 0 or self.top_k == 1,
+             f"needs distill.top_k=1 (the fused router serves the one-call planner), got top_k={self.top_k}")
         in_unit(self, "onpolicy_fraction")
         at_least(self, "onpolicy_start", low=0)
         need(self, "onpolicy_start", self.onpolicy_fraction == 0 or self.onpolicy_start < self.steps,

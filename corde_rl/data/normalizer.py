@@ -26,8 +26,14 @@ class Normalizer(nn.Module):
         return norm
 
     def loc_scale(self) -> tuple[torch.Tensor, torch.Tensor]:
-        half = (self.high - self.low) / 2
-        return (self.high + self.low) / 2, torch.where(half < self.eps / 2, torch.ones_like(half), half)
+        """(centre, half-range) of the buffers, recomputed only when they change (in place, moved or replaced)."""
+        low, high = self.low, self.high
+        key = (low.data_ptr(), high.data_ptr(), low._version, high._version, self.eps)
+        if self.__dict__.get("_loc_scale_key") != key:
+            half = (high - low) / 2
+            self.__dict__["_loc_scale"] = (high + low) / 2, torch.where(half < self.eps / 2, torch.ones_like(half), half)
+            self.__dict__["_loc_scale_key"] = key
+        return self.__dict__["_loc_scale"]
 
     def normalize(self, x: torch.Tensor) -> torch.Tensor:
         loc, scale = self.loc_scale()

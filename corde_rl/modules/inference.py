@@ -45,6 +45,12 @@ def check_beta(beta: float) -> float:
     return float(beta)
 
 
+def selection_logits(router_logits: torch.Tensor, struct_prior: torch.Tensor, beta: float) -> torch.Tensor:
+    """h~ = h_psi + beta log p_struct: the logits CoRDE routes by (paper Alg. 2)."""
+    tiny = torch.finfo(router_logits.dtype).tiny
+    return router_logits + beta * torch.log(struct_prior.clamp_min(tiny))
+
+
 class _Select(nn.Module):
     def __init__(self, beta: float, top_k: int):
         super().__init__()
@@ -56,8 +62,7 @@ class _Select(nn.Module):
     def forward(self, router_logits, struct_prior):
         if self.top_k > router_logits.shape[-1]:
             raise ValueError(f"top_k={self.top_k} exceeds the K={router_logits.shape[-1]} experts")
-        tiny = torch.finfo(router_logits.dtype).tiny
-        probs = torch.softmax(router_logits + self.beta * torch.log(struct_prior.clamp_min(tiny)), -1)
+        probs = torch.softmax(selection_logits(router_logits, struct_prior, self.beta), -1)
         weights, index = probs.topk(self.top_k, dim=-1)
         return index, weights / weights.sum(-1, keepdim=True)
 

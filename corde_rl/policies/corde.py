@@ -6,7 +6,8 @@ top-k, renormalised weights), ``make_planner()`` adds the ``ChunkSampler``. Swap
 ``policy.router`` (or ``policy.concept_prior``, ``policy.selector``) changes the distillation
 pipeline built from this policy and inference alike. Every denoising step of a plan uses the
 mixture sum_k w_k eps_k of the chosen experts; with top_k = 1 and ``merged=True`` the single
-expert runs through merged weights.
+expert runs through merged weights. A ``fused_router`` (``corde_rl.training.fuse_routing``: one small net
+distilled from the exact rule) routes the one-call planner without the concept encoder.
 """
 import torch
 from tensordict import TensorDict
@@ -31,7 +32,7 @@ def _as_module(part, wrap, what: str) -> TensorDictModuleBase:
 
 class CoRDEPolicy(nn.Module):
     def __init__(self, *, teacher: DiffusionPolicy, experts: LoRAExperts, concept_prior, router, beta: float = 1.0,
-                 top_k: int = 1, merged: bool = False):
+                 top_k: int = 1, merged: bool = False, fused_router: nn.Module | None = None):
         super().__init__()
         if not 1 <= top_k <= experts.n_experts:
             raise ValueError(f"top_k must be in [1, K={experts.n_experts}], got {top_k}")
@@ -46,6 +47,7 @@ class CoRDEPolicy(nn.Module):
         self.inputs = ObservationInputs(teacher)
         self.selector = ExpertSelector(beta, top_k)
         self.merged = merged
+        self.fused_router = fused_router  # obs_norm -> h~ (approximately); None: the exact rule everywhere
         self.n_obs_steps, self.n_action_steps = teacher.n_obs_steps, teacher.n_action_steps
         self.horizon, self.action_dim, self.obs_dim = teacher.horizon, teacher.action_dim, teacher.obs_dim
 
@@ -94,7 +96,8 @@ class CoRDEPolicy(nn.Module):
             raise ValueError("only a policy with corde_rl's own ConceptPriorNet can be checkpointed")
         return dict(teacher=self.teacher.hparams, encoder_kind=kind_of(prior.encoder), encoder=prior.encoder.hparams,
                     n_concepts=prior.n_concepts, experts=self.experts.hparams, router=self.router_net.hparams,
-                    beta=self.beta, top_k=self.top_k, merged=self.merged)
+                    beta=self.beta, top_k=self.top_k, merged=self.merged,
+                    fused_router=None if self.fused_router is None else self.fused_router.hparams)
 
     def routing_pipeline(self) -> TensorDictSequential:
         """observation -> obs_norm, concept_probs, ..., router_logits, expert_index, expert_weights."""
@@ -111,24 +114,46 @@ class CoRDEPolicy(nn.Module):
 
     def make_planner(self, *, nfe: int | None = None, sampler: str = "ancestral", fresh_start: float | None = None,
                      warm_start: float | None = None, refine_start: float | None = None, fresh_nfe: int | None = None,
-                     one_call: bool = True):
+                     one_call: bool = True, fused: bool | None = None):
         """observation [, warm_chunk] -> ... -> action_plan: the routing pipeline and the routed chunk sampler;
         at one call per plan (``nfe=1``, any sampler: one step adds no noise) and top-1 routing, with
-        ``one_call``, the same plans from ``OneCallPlanner`` (plain tensors; ``fresh_nfe`` calls for a fresh plan)."""
+        ``one_call``, the same plans from ``OneCallPlanner`` (plain tensors; ``fresh_nfe`` calls for a fresh plan),
+        routed by the ``fused_router`` when the policy has one (``fused=False``: the exact rule; the TensorDict
+        pipeline always routes by the exact rule)."""
         if one_call and nfe == 1 and self.one_call_ready:
             from corde_rl.policies.one_call import OneCallPlanner
 
             return OneCallPlanner(self, fresh_start=fresh_start, warm_start=warm_start, refine_start=refine_start,
-                                  fresh_nfe=fresh_nfe, sampler=sampler)
+                                  fresh_nfe=fresh_nfe, sampler=sampler, fused=fused)
+        if fused:
+            raise ValueError("fused routing serves the one-call planner only (nfe=1, top-1, corde_rl's own modules)")
         return TensorDictSequential(*self.routing_pipeline(), ChunkSampler(
             self, nfe=nfe, sampler=sampler, fresh_start=fresh_start, warm_start=warm_start, refine_start=refine_start,
             fresh_nfe=fresh_nfe, routed=True))
+
+    def selection_logits(self, observation: torch.Tensor, obs_norm: torch.Tensor) -> torch.Tensor:
+        """The exact rule's h~ = h_psi(o) + beta log(p(c|o) P_CE) [B, K] (corde_rl's own prior and router)."""
+        from corde_rl.modules.inference import selection_logits
+
+        prior = self.prior
+        if prior is None:
+            raise TypeError("selection_logits needs corde_rl's own ConceptPriorNet as the concept prior")
+        struct = prior.encoder(observation) @ prior.mapping
+        return selection_logits(self.router_net(obs_norm), struct, self.beta)
 
     @torch.no_grad()
     def route(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Raw history [B, n, O] -> (expert index [B, k], weights [B, k]), through the routing pipeline."""
         td = self.routing_pipeline()(TensorDict({"observation": observation}, batch_size=observation.shape[:1]))
         return td.get("expert_index"), td.get("expert_weights")
+
+    @torch.no_grad()
+    def route_fused(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(index [B, 1], weights [B, 1]) of the ``fused_router``: the one-call planner's routing."""
+        if self.fused_router is None:
+            raise ValueError("this policy has no fused_router (distill.fuse_steps > 0 builds one)")
+        index = self.fused_router(self.teacher.obs_normalizer.normalize(observation)).argmax(-1, keepdim=True)
+        return index, torch.ones_like(index, dtype=observation.dtype)
 
     @torch.no_grad()
     def sample_routed(self, observation: torch.Tensor, expert_index: torch.Tensor, expert_weights: torch.Tensor,
@@ -152,7 +177,8 @@ class CoRDEPolicy(nn.Module):
 
 @register_kind("corde")
 def build_corde_policy(*, teacher: dict, encoder_kind: str, encoder: dict, n_concepts: int, experts: dict,
-                       router: dict, beta: float = 1.0, top_k: int = 1, merged: bool = False) -> CoRDEPolicy:
+                       router: dict, beta: float = 1.0, top_k: int = 1, merged: bool = False,
+                       fused_router: dict | None = None) -> CoRDEPolicy:
     """A CoRDEPolicy of the given shape (untrained weights) from ``CoRDEPolicy.hparams``."""
     from corde_rl.nets.router import RouterNet
     from corde_rl.utils.registry import builder
@@ -161,4 +187,5 @@ def build_corde_policy(*, teacher: dict, encoder_kind: str, encoder: dict, n_con
     prior = ConceptPriorNet(builder(encoder_kind)(**encoder), n_concepts=n_concepts,
                             n_experts=experts["n_experts"])
     return CoRDEPolicy(teacher=trunk, experts=LoRAExperts(trunk.denoiser, **experts), concept_prior=prior,
-                       router=RouterNet(**router), beta=beta, top_k=top_k, merged=merged)
+                       router=RouterNet(**router), beta=beta, top_k=top_k, merged=merged,
+                       fused_router=None if fused_router is None else RouterNet(**fused_router))

@@ -3,7 +3,8 @@ at one network call per plan (+ 1 to refine).
 
 The same plan as the TensorDict pipeline (ObservationInputs -> ConceptPrior -> Router -> ExpertSelector ->
 ChunkSampler), the same noise from the same generator, with none of its per-plan plumbing: the observation
-normalised once, the expert chosen by the selector's rule (top-1 of softmax(h_psi + beta log p_struct)),
+normalised once, the expert chosen by the selector's rule (top-1 of softmax(h_psi + beta log p_struct); or,
+with ``fused``, the argmax of the policy's ``fused_router``, one small net distilled from that rule),
 one pass of the chosen experts' merged weights, and the one-step DDIM jump from scalars computed once.
 ``ChunkedActor`` calls ``plan`` directly, so a replan builds no TensorDict. A fresh plan of ``fresh_nfe`` > 1
 calls runs the routed chain (``CoRDEPolicy.sample_routed``) on the chosen experts.
@@ -21,10 +22,13 @@ class OneCallPlanner(TensorDictModuleBase):
 
     def __init__(self, policy, *, fresh_start: float | None = None, warm_start: float | None = None,
                  refine_start: float | None = None, fresh_nfe: int | None = None, sampler: str = "ddim",
-                 observation_key="observation", plan_key="action_plan"):
+                 fused: bool | None = None, observation_key="observation", plan_key="action_plan"):
         super().__init__()
         if policy.top_k != 1:
             raise ValueError(f"the one-call planner serves top-1 routing, the policy has top_k={policy.top_k}")
+        if fused and policy.fused_router is None:
+            raise ValueError("fused=True needs a policy with a fused_router (distill.fuse_steps > 0)")
+        self.fused = policy.fused_router is not None if fused is None else bool(fused)  # None: fused when it has one
         if fresh_nfe is not None and int(fresh_nfe) < 1:
             raise ValueError(f"fresh_nfe must be >= 1 or None, got {fresh_nfe}")
         self.policy, self.sampler = policy, sampler
@@ -49,8 +53,10 @@ class OneCallPlanner(TensorDictModuleBase):
         return self._levels[fraction]
 
     def expert(self, observation: torch.Tensor, obs_norm: torch.Tensor) -> torch.Tensor:
-        """[B] the selector's top-1 expert for each row."""
+        """[B] the top-1 expert for each row: the fused router's (when the planner uses one), else the exact rule's."""
         policy = self.policy
+        if self.fused:
+            return policy.fused_router(obs_norm).argmax(-1)
         concept_probs = policy.prior.encoder(observation)
         struct = concept_probs @ policy.prior.mapping
         index, _ = policy.selector.module(policy.router_net(obs_norm), struct)  # the selector's own rule
@@ -63,13 +69,17 @@ class OneCallPlanner(TensorDictModuleBase):
         if noise is None:
             noise = torch.randn(obs_norm.shape[0], teacher.horizon, teacher.action_dim,
                                 generator=self._generator.get(obs_norm.device), device=obs_norm.device)
-        x = noise if x_init is None else ab ** 0.5 * x_init + (1 - ab) ** 0.5 * noise
+        signal, spread = ab ** 0.5, (1 - ab) ** 0.5
+        x = noise if x_init is None else torch.add(spread * noise, x_init, alpha=signal)
         t = torch.full((x.shape[0],), step, device=x.device, dtype=torch.long)
         experts = self.policy.experts
         with experts.routing(index):
             out = experts.trunk(x, obs_norm, t)
-        x0 = teacher.schedule.split_prediction(out, x, t, teacher.prediction_type)[0]
-        return x0 if teacher.clip_sample is None else x0.clamp(-teacher.clip_sample, teacher.clip_sample)
+        if teacher.prediction_type == "epsilon":  # the schedule's split_prediction, on the level's scalars
+            x0 = torch.add(x, out, alpha=-spread).div_(signal)
+        else:
+            x0 = teacher.schedule.split_prediction(out, x, t, teacher.prediction_type)[0]
+        return x0 if teacher.clip_sample is None else x0.clamp_(-teacher.clip_sample, teacher.clip_sample)
 
     @torch.no_grad()
     def plan(self, observation: torch.Tensor, warm_chunk: torch.Tensor | None = None,

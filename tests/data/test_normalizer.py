@@ -32,3 +32,20 @@ def test_nan_data_rejected():
         assert "NaN" in str(err)
     else:
         raise AssertionError("NaN accepted")
+
+
+def test_the_cached_centre_and_scale_follow_every_change_of_the_statistics():
+    import copy
+
+    n = Normalizer.fit(torch.randn(100, 3))
+    x = torch.randn(5, 3)
+    before = n.normalize(x)
+    n.high.mul_(2)  # in place
+    after = n.normalize(x)
+    assert not torch.allclose(before, after)
+    twin = copy.deepcopy(n)
+    twin.low.fill_(0.0)
+    assert torch.allclose(n.normalize(x), after) and not torch.allclose(twin.normalize(x), after)
+    n.load_state_dict({"low": torch.zeros(3), "high": torch.ones(3)})
+    torch.testing.assert_close(n.normalize(x), 2 * x - 1)
+    torch.testing.assert_close(n.unnormalize(n.normalize(x)), x)

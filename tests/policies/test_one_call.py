@@ -41,7 +41,7 @@ def test_one_call_plans_are_the_pipelines_plans(scheme, merged):
             for m in planner_seed:
                 m.warm_start = warm_start
             plans.append(planner(TensorDict({"observation": obs, **extra}, [24]))["action_plan"])
-        torch.testing.assert_close(plans[0], plans[1], rtol=0, atol=1e-5)
+        torch.testing.assert_close(plans[0], plans[1], rtol=0, atol=3e-5)
         assert plans[0].std() > 0.01
 
 

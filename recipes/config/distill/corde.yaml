@@ -33,6 +33,8 @@ onpolicy_fraction: 0.0 # share of each batch from the student's own warm replans
 onpolicy_start: 1000   # out at its distill.eval scheme from this step on, every onpolicy_every steps,
 onpolicy_every: 250    # onpolicy_episodes episodes each time (rows aggregated)
 onpolicy_episodes: 96
+fuse_steps: 0          # > 0: after training, a fused router (one MLP) learns the exact routing rule for this many
+                       # steps; the one-call planner routes by it, without the concept encoder (fused_routing.json)
 mapping_init: assignment  # concept c leans on one expert (peak mass mapping_init_peak); uniform | identity
 mapping_init_peak: 0.5
 mapping_init_noise: 0.0   # logit noise for mapping_init=uniform

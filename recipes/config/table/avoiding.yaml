@@ -23,6 +23,15 @@ methods:            # name -> the recipe and overrides that make it; identical d
   score_evidence: {recipe: distill_corde, overrides: [distill=score_evidence]}
   oracle_concepts: {recipe: distill_corde, overrides: [distill=corde, concepts=oracle]}
   oracle_no_assignment: {recipe: distill_corde, overrides: [distill=no_assignment, concepts=oracle]}
+  # like for like: each policy at the other's scheme (the same models as diffusion_policy / corde)
+  diffusion_policy_corde_scheme: {recipe: train_teacher, overrides: [eval.nfe=1, eval.sampler=ddim, eval.n_action_steps=1,
+                                                                     eval.warm_start=0.2, eval.fresh_start=0.8]}
+  corde_teacher_cadence: {recipe: distill_corde, overrides: [distill=corde, distill.eval.n_action_steps=4]}
+  # CoRDE distilled for the teacher's cadence (distill=cadence: a plan per 4 steps, 1 call per warm replan, 2 for
+  # the first plan, routed by the fused router), and the teacher at that same scheme
+  corde_cadence: {recipe: distill_corde, overrides: [distill=cadence]}
+  diffusion_policy_cadence: {recipe: train_teacher, overrides: [eval.nfe=1, eval.sampler=ddim, eval.n_action_steps=4,
+                                                                eval.warm_start=0.2, eval.fresh_nfe=2, eval.fresh_start=0.8]}
   # the same models as diffusion_policy / corde, every plan from noise, a plan per 4 steps (no warm start)
   diffusion_policy_fresh: {recipe: train_teacher, overrides: [eval.warm_start=null]}
   corde_fresh: {recipe: distill_corde, overrides: [distill=corde, eval.warm_start=null, distill.eval.warm_start=null,

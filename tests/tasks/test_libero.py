@@ -10,7 +10,7 @@ from torchrl.envs.utils import check_env_specs  # noqa: E402
 from corde_rl.tasks import get_task  # noqa: E402
 from corde_rl.tasks.libero import ENTITY_SLOTS, JOINT_SLOTS, TASK_NAMES  # noqa: E402
 from corde_rl.tasks.libero.demonstrator import DEMO_DEFAULTS, run_episode  # noqa: E402
-from corde_rl.tasks.libero.scene import Scene  # noqa: E402
+from corde_rl.tasks.libero.scene import Scene, feature_dim  # noqa: E402
 from corde_rl.tasks.libero.suites import N_INIT_STATES, NEIGHBOUR_SLOTS, suite_tasks  # noqa: E402
 
 
@@ -38,28 +38,33 @@ def test_every_goal_fits_its_suites_observation_and_each_task_has_50_starts(suit
         entities = {name for pred in spec.goal for name in pred[1:]}
         assert 1 <= len(entities) <= ENTITY_SLOTS[suite], spec.goal
         assert spec.init_states().shape[0] == N_INIT_STATES
-    assert get_task(suite).obs_dim == 9 + 7 * (ENTITY_SLOTS[suite] + NEIGHBOUR_SLOTS) + JOINT_SLOTS[suite] + 10
+    assert get_task(suite).obs_dim == 9 + 7 * (ENTITY_SLOTS[suite] + NEIGHBOUR_SLOTS[suite]) + JOINT_SLOTS[suite] + 10
 
 
-def test_features_hold_the_nearest_bystanders_poses(scene):
-    """The neighbour slots: the movable objects outside the goal, nearest the object to pick first, each
-    slot the object's own pose; moving a far one next to the target brings it into the first slot."""
+def test_features_hold_the_nearest_bystanders_poses():
+    """The neighbour slots (none by default; 3 here): the movable objects outside the goal, nearest the object
+    to pick first, each slot the object's own pose; moving a far one next to the target brings it into the first
+    slot."""
+    slots = 3
+    scene = Scene(suite_tasks("libero_object")[0], entity_slots=ENTITY_SLOTS["libero_object"],
+                  joint_slots=JOINT_SLOTS["libero_object"], neighbour_slots=slots)
     scene.reset_to(suite_tasks("libero_object")[0].init_states()[0])
     target = scene.entity_pose(scene.entities[0])[0]
     far = lambda: sorted(scene.bystanders, key=lambda n: -np.linalg.norm(scene.entity_pose(n)[0][:2] - target[:2]))  # noqa: E731
     names = scene.neighbours()
     dists = [np.linalg.norm(scene.entity_pose(n)[0][:2] - target[:2]) for n in scene.bystanders]
-    assert len(names) == NEIGHBOUR_SLOTS and sorted(dists)[:NEIGHBOUR_SLOTS] == [
+    assert len(names) == slots and sorted(dists)[:slots] == [
         np.linalg.norm(scene.entity_pose(n)[0][:2] - target[:2]) for n in names]
     start = 9 + 7 * ENTITY_SLOTS["libero_object"]
-    slots = scene.features()[start:start + 7 * NEIGHBOUR_SLOTS].reshape(NEIGHBOUR_SLOTS, 7)
-    for slot, name in zip(slots, names):
+    assert scene.features().shape == (feature_dim(ENTITY_SLOTS["libero_object"], 0, slots),)
+    for slot, name in zip(scene.features()[start:start + 7 * slots].reshape(slots, 7), names):
         assert np.allclose(slot, np.concatenate(scene.entity_pose(name)))
     moved = far()[0]
     address = scene.model.joint(scene.inner.objects_dict[moved].joints[-1]).qposadr[0]
     scene.data.qpos[address:address + 2] = target[:2] + [0.0, 0.06]
     scene._mujoco.mj_forward(scene.model, scene.data)
     assert scene.neighbours()[0] == moved and moved not in names
+    scene.close()
 
 
 def test_specs_task_ids_and_fixed_starts(env):
@@ -148,7 +153,7 @@ def test_scripted_pick_and_place_succeeds(scene):
         scene.reset_sampled(2000 + k)
         episode = run_episode(scene, np.random.default_rng(k), max_steps=280, cfg=DEMO_DEFAULTS)
         wins += episode["success"]
-        assert episode["features"].shape == (episode["steps"], 9 + 7 * (2 + NEIGHBOUR_SLOTS))
+        assert episode["features"].shape == (episode["steps"], 9 + 7 * (2 + NEIGHBOUR_SLOTS["libero_object"]))
         assert np.isfinite(episode["features"]).all()
         assert (np.diff(episode["phase"]) >= 0).all()  # stages only advance
     assert wins == 2
@@ -185,7 +190,7 @@ def test_libero_hdf5_layout_round_trip(scene, tmp_path):
         assert np.abs(mine["observation"] - theirs["observation"]).max() < 5e-3
         assert np.array_equal(mine["action"], theirs["action"])
     td = get_task("libero_object").read_hdf5(path.parent, None)  # what data.hdf5=FOLDER trains on
-    assert td["observation"].shape == (60, get_task("libero_object").obs_dim) == (60, 9 + 7 * 5 + 10)
+    assert td["observation"].shape == (60, get_task("libero_object").obs_dim) == (60, 9 + 7 * (2 + NEIGHBOUR_SLOTS["libero_object"]) + 10)
     assert td["meta", "task"].unique().tolist() == [0]
     with pytest.raises(ValueError, match="hdf5_obs_keys"):
         get_task("libero_object").read_hdf5(path, ["ee_pos"])

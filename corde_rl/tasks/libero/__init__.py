@@ -9,7 +9,8 @@ from typing import ClassVar
 from corde_rl.tasks.base import Task
 from corde_rl.tasks.libero.demonstrator import DEMO_DEFAULTS
 from corde_rl.tasks.libero.scene import feature_dim
-from corde_rl.tasks.libero.suites import ENTITY_SLOTS, HORIZONS, JOINT_SLOTS, N_TASKS, TITLES, suite_tasks
+from corde_rl.tasks.libero.suites import (ENTITY_SLOTS, HORIZONS, JOINT_SLOTS, N_TASKS, NEIGHBOUR_SLOTS, TITLES,
+                                         suite_tasks)
 from corde_rl.tasks.registry import register_task
 
 TASK_NAMES = ("libero_object", "libero_spatial", "libero_goal", "libero_10")
@@ -29,7 +30,7 @@ class LiberoTask(Task):
         super().__init_subclass__(**kwargs)
         if "suite" in cls.__dict__:
             cls.name, cls.title = cls.suite, TITLES[cls.suite]
-            cls.obs_dim = feature_dim(ENTITY_SLOTS[cls.suite], JOINT_SLOTS[cls.suite]) + N_TASKS
+            cls.obs_dim = feature_dim(ENTITY_SLOTS[cls.suite], JOINT_SLOTS[cls.suite], NEIGHBOUR_SLOTS[cls.suite]) + N_TASKS
             cls.default_settings = {"max_steps": HORIZONS[cls.suite]}
 
     @property
@@ -41,8 +42,8 @@ class LiberoTask(Task):
         from corde_rl.tasks.libero.env import LiberoEnv
 
         return LiberoEnv(suite=self.suite, num_envs=num_envs, max_steps=self.max_steps, split=split,
-                         entity_slots=ENTITY_SLOTS[self.suite], joint_slots=JOINT_SLOTS[self.suite], device=device,
-                         seed=seed, first_row=first_row)
+                         entity_slots=ENTITY_SLOTS[self.suite], joint_slots=JOINT_SLOTS[self.suite],
+                         neighbour_slots=NEIGHBOUR_SLOTS[self.suite], device=device, seed=seed, first_row=first_row)
 
     demo_defaults: ClassVar[dict] = DEMO_DEFAULTS
 
@@ -55,7 +56,8 @@ class LiberoTask(Task):
         per_task = [n_demos // N_TASKS + (t < n_demos % N_TASKS) for t in range(N_TASKS)]
         demos, self.last_demo_stats = demonstrations(self.suite, per_task=per_task, seed=seed, max_steps=self.max_steps,
                                                      cfg=cfg, entity_slots=ENTITY_SLOTS[self.suite],
-                                                     joint_slots=JOINT_SLOTS[self.suite], progress=progress)
+                                                     joint_slots=JOINT_SLOTS[self.suite],
+                                                     neighbour_slots=NEIGHBOUR_SLOTS[self.suite], progress=progress)
         return demos
 
     def read_hdf5(self, path, obs_keys):

@@ -280,7 +280,7 @@ def start_seed(seed: int, task: int, attempt: int) -> int:
 
 
 def demonstrations(suite: str, *, per_task: list[int], seed: int, max_steps: int, cfg: dict, entity_slots: int,
-                   joint_slots: int, progress=None, max_tries: int = 4) -> tuple[list[dict], dict]:
+                   joint_slots: int, neighbour_slots: int = 0, progress=None, max_tries: int = 4) -> tuple[list[dict], dict]:
     """``per_task[t]`` successful scripted episodes of each task t of ``suite``, each from a start its placement
     sampler drew that is none of LIBERO's 50 evaluation starts: (demos, per-task success before filtering)."""
     from corde_rl.tasks.libero.scene import Scene
@@ -292,7 +292,7 @@ def demonstrations(suite: str, *, per_task: list[int], seed: int, max_steps: int
     for t, spec in enumerate(specs):
         if per_task[t] == 0:
             continue
-        scene = Scene(spec, entity_slots=entity_slots, joint_slots=joint_slots)
+        scene = Scene(spec, entity_slots=entity_slots, joint_slots=joint_slots, neighbour_slots=neighbour_slots)
         fixed = []
         for state in spec.init_states():
             scene.reset_to(state)

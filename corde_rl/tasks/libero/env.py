@@ -32,7 +32,7 @@ class LiberoEnv(EnvBase):
     batch_locked = True
 
     def __init__(self, *, suite: str, num_envs: int = 1, max_steps: int, entity_slots: int, joint_slots: int,
-                 split: str = "eval", device="cpu", seed: int | None = None, first_row: int = 0):
+                 neighbour_slots: int = 0, split: str = "eval", device="cpu", seed: int | None = None, first_row: int = 0):
         super().__init__(batch_size=torch.Size([num_envs]), device=device)
         if split not in SPLITS:
             raise ValueError(f"split must be one of {SPLITS}, got '{split}'")
@@ -40,15 +40,15 @@ class LiberoEnv(EnvBase):
         self.n_tasks, self.max_steps, self.split = len(self.task_specs), int(max_steps), split
         self.global_row = int(first_row) + np.arange(num_envs)
         self.task_id = self.global_row % self.n_tasks
-        self.scenes = {int(t): Scene(self.task_specs[t], entity_slots=entity_slots, joint_slots=joint_slots)
-                       for t in sorted(set(self.task_id.tolist()))}
+        self.scenes = {int(t): Scene(self.task_specs[t], entity_slots=entity_slots, joint_slots=joint_slots,
+                                     neighbour_slots=neighbour_slots) for t in sorted(set(self.task_id.tolist()))}
         self.rows: list[tuple | None] = [None] * num_envs
         self.steps = np.zeros(num_envs, dtype=np.int64)
         self.init_index = np.full(num_envs, -1, dtype=np.int64)
         self.episodes = np.zeros(num_envs, dtype=np.int64)  # episodes each row has started (sampled starts)
         self.finished = np.zeros(num_envs, dtype=bool)
         self.clipped_count = 0
-        self.obs_dim = feature_dim(entity_slots, joint_slots) + self.n_tasks
+        self.obs_dim = feature_dim(entity_slots, joint_slots, neighbour_slots) + self.n_tasks
         self._features = np.zeros((num_envs, self.obs_dim - self.n_tasks))
         self._set_seed(seed)
         n, dev = (num_envs,), self.device

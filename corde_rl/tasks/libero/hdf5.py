@@ -20,7 +20,7 @@ import numpy as np
 
 from corde_rl.data.dataset import episode_bounds
 from corde_rl.data.hdf5 import DEMO, _h5py
-from corde_rl.tasks.libero.suites import ENTITY_SLOTS, JOINT_SLOTS, N_TASKS, TaskSpec, suite_tasks
+from corde_rl.tasks.libero.suites import ENTITY_SLOTS, JOINT_SLOTS, N_TASKS, NEIGHBOUR_SLOTS, TaskSpec, suite_tasks
 
 
 def _words(text) -> str:
@@ -69,7 +69,8 @@ def write_libero_hdf5(dataset, folder: str | Path, suite: str) -> list[Path]:
         episodes = [(s, e) for s, e, t in zip(starts, ends, tasks) if t == spec.index]
         if not episodes:
             continue
-        scene = Scene(spec, entity_slots=ENTITY_SLOTS[suite], joint_slots=JOINT_SLOTS[suite])
+        scene = Scene(spec, entity_slots=ENTITY_SLOTS[suite], joint_slots=JOINT_SLOTS[suite],
+                      neighbour_slots=NEIGHBOUR_SLOTS[suite])
         path = folder / demo_file_name(spec)
         with h5py.File(path, "w") as f:
             data = f.create_group("data")
@@ -129,7 +130,8 @@ def read_libero_hdf5(source: str | Path, suite: str) -> list[dict]:
     for path in libero_files(source):
         spec = task_of_file(path, suite)
         one_hot = np.eye(N_TASKS, dtype=np.float32)[spec.index]
-        scene = Scene(spec, entity_slots=ENTITY_SLOTS[suite], joint_slots=JOINT_SLOTS[suite])
+        scene = Scene(spec, entity_slots=ENTITY_SLOTS[suite], joint_slots=JOINT_SLOTS[suite],
+                      neighbour_slots=NEIGHBOUR_SLOTS[suite])
         with h5py.File(path, "r") as f:
             names = sorted((n for n in f["data"] if DEMO.match(n)), key=lambda n: int(DEMO.match(n).group(1)))
             if not names:

@@ -8,15 +8,15 @@ import io
 
 import numpy as np
 
-from corde_rl.tasks.libero.suites import NEIGHBOUR_SLOTS, TaskSpec, require_libero
+from corde_rl.tasks.libero.suites import TaskSpec, require_libero
 
 ROBOT_DIM = 9  # end-effector position (3), orientation quaternion xyzw (4), finger joints (2)
 POSE_DIM = 7   # a goal entity's position (3) and quaternion xyzw (4)
 
 
-def feature_dim(entity_slots: int, joint_slots: int) -> int:
+def feature_dim(entity_slots: int, joint_slots: int, neighbour_slots: int = 0) -> int:
     """The width of ``Scene.features``: the arm, the goal entities' and the neighbours' poses, the joints."""
-    return ROBOT_DIM + POSE_DIM * (entity_slots + NEIGHBOUR_SLOTS) + joint_slots
+    return ROBOT_DIM + POSE_DIM * (entity_slots + neighbour_slots) + joint_slots
 
 
 POINT_SPACING = 0.02  # metres between the points sampled over a geom's bounding box (horizontally)
@@ -41,13 +41,14 @@ class Scene:
     sampler, ``step`` an OSC_POSE action (7 numbers in [-1, 1]), ``features`` the observation, ``success`` by
     LIBERO's own goal check; ``snapshot`` / ``restore`` move a row in and out."""
 
-    def __init__(self, spec: TaskSpec, *, entity_slots: int, joint_slots: int):
+    def __init__(self, spec: TaskSpec, *, entity_slots: int, joint_slots: int, neighbour_slots: int = 0):
         import mujoco
 
         require_libero()
         from libero.libero.envs.env_wrapper import ControlEnv
 
         self.spec, self.entity_slots, self.joint_slots = spec, entity_slots, joint_slots
+        self.neighbour_slots = int(neighbour_slots)
         with contextlib.redirect_stdout(io.StringIO()):
             self.env = ControlEnv(bddl_file_name=spec.bddl, has_renderer=False, has_offscreen_renderer=False,
                                   use_camera_obs=False, hard_reset=False, ignore_done=True)
@@ -223,17 +224,18 @@ class Scene:
         o = self._obs
         return np.concatenate([o["robot0_eef_pos"], o["robot0_eef_quat"], o["robot0_gripper_qpos"]])
 
-    def neighbours(self) -> list[str]:
-        """Up to ``NEIGHBOUR_SLOTS`` movable objects outside the goal, nearest (horizontally) the goal's
+    def neighbours(self, count: int | None = None) -> list[str]:
+        """Up to ``count`` (default: the scene's ``neighbour_slots``) movable objects outside the goal, nearest (horizontally) the goal's
         first entity first: what a grasp of it must clear, which the demonstrator's choice depends on."""
         centre = self.entity_pose(self.entities[0])[0][:2]
         dist = [np.linalg.norm(self.entity_pose(n)[0][:2] - centre) for n in self.bystanders]
-        return [self.bystanders[i] for i in np.argsort(dist, kind="stable")[:NEIGHBOUR_SLOTS]]
+        count = self.neighbour_slots if count is None else count
+        return [self.bystanders[i] for i in np.argsort(dist, kind="stable")[:count]]
 
     def features(self) -> np.ndarray:
-        """[feature_dim(entity_slots, joint_slots)]: the arm, then each goal entity's pose in the goal's order,
+        """[feature_dim(entity_slots, joint_slots, neighbour_slots)]: the arm, then each goal entity's pose in the goal's order,
         then the ``neighbours``' poses, then the articulated ones' joint values (zeros in unused slots)."""
-        poses = np.zeros((self.entity_slots + NEIGHBOUR_SLOTS, POSE_DIM))
+        poses = np.zeros((self.entity_slots + self.neighbour_slots, POSE_DIM))
         for i, name in enumerate(self.entities):
             poses[i] = np.concatenate(self.entity_pose(name))
         for i, name in enumerate(self.neighbours()):

@@ -22,8 +22,9 @@ N_TASKS = 10  # every suite
 # task's goal names at most, per suite (tests/tasks/test_libero.py checks them against the BDDL goals)
 ENTITY_SLOTS = {"libero_object": 2, "libero_spatial": 2, "libero_goal": 2, "libero_10": 4}
 JOINT_SLOTS = {"libero_object": 0, "libero_spatial": 0, "libero_goal": 2, "libero_10": 2}
-# the movable objects outside the goal nearest its first entity (what a grasp must clear), every suite
-NEIGHBOUR_SLOTS = 3
+# the movable objects outside the goal nearest its first entity (what a grasp must clear), per suite; none: on
+# LIBERO-Object a teacher with 3 lost to one without, in both execution schemes tried (docs/libero.md)
+NEIGHBOUR_SLOTS = {"libero_object": 0, "libero_spatial": 0, "libero_goal": 0, "libero_10": 0}
 
 
 def require_libero():

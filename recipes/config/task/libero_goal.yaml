@@ -18,3 +18,5 @@ optim:
 eval:
   n_episodes: 500     # 50 per task: each of LIBERO's 50 fixed initial states once
   workers: 2          # simulator-bound: one process per core
+  warm_start: null    # every plan from noise: on LIBERO-Object warm replans lost grasps (0.78 against 0.90
+                      # fresh, 100 episodes; docs/libero.md)

@@ -89,8 +89,9 @@ def main(cfg: DictConfig) -> dict:
     if fused:  # the fused router against the exact rule: on demo windows (at fusion) and along the rollouts
         exact, approx = (np.concatenate(rollout_experts(route, results[0], device)) for route in (policy.route,
                                                                                                  policy.route_fused))
-        metrics["fused_routing"] = json.loads((b.corde_path.parent / FUSION_RECORD).read_text()) | {
-            "rollout_agreement": float((exact == approx).mean())}
+        record = json.loads((b.corde_path.parent / FUSION_RECORD).read_text())  # written at fusion (demo windows)
+        metrics["fused_routing"] = {"steps": record["fuse_steps"], "agreement": record["fuse_agreement"],
+                                    "kl": record["fuse_kl"], "rollout_agreement": float((exact == approx).mean())}
         metrics["params_fused_router"] = count(policy.fused_router.parameters())
     metrics["experts_over_trunk"] = metrics["params_experts"] / metrics["params_trunk"]
     metrics["params_trainable"] = metrics["params_experts"] + metrics["params_router"]

@@ -155,9 +155,13 @@ def test_distill_corde_smoke_reuses_cached_demos_and_teacher(teacher_run):
 
 def test_a_changed_teacher_config_rebuilds_the_corde_that_depends_on_it(teacher_run):
     base, _, _ = teacher_run
-    first, _ = run_cached("distill_corde", base, "corde_fp", "eval_teacher=false", "eval.n_episodes=2")
+    first, _ = run_cached("distill_corde", base, "corde_fp", "eval_teacher=false", "eval.n_episodes=2",
+                          "distill.fuse_steps=30")  # with a fused router: its report reaches metrics.json
     other, _ = run_cached("distill_corde", base, "corde_fp_other_teacher", "eval_teacher=false", "eval.n_episodes=2",
                           "optim.steps=41")
+    fused = first["fused_routing"]
+    assert fused["steps"] == 30 and 0 <= fused["agreement"] <= 1 and 0 <= fused["rollout_agreement"] <= 1
+    assert first["params_fused_router"] == first["params_router"] and "fused_routing" not in other
     assert first["fingerprints"]["teacher"] != other["fingerprints"]["teacher"]
     assert first["fingerprints"]["corde"] != other["fingerprints"]["corde"]  # keyed by its teacher's fingerprint
     assert first["fingerprints"]["concepts"] == other["fingerprints"]["concepts"]  # the encoder does not see it

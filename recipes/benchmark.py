@@ -130,12 +130,17 @@ def time_policy(name: str, policy, cfg: DictConfig, device, nfes, eval_cfg, samp
             ms = statistics.median(median_ms(lambda: plan(obs), cfg.latency.repeats, cfg.latency.warmup, device)
                                    for _ in range(int(cfg.latency.rounds)))  # a burst of load hits one round
             metrics[f"latency_ms_{name}_nfe{nfe}_b{batch}"] = row[f"b{batch}"] = ms
-            choose = getattr(getattr(plan, "__self__", None), "expert", None)  # CoRDE's one-call planner
-            if choose is not None:  # its routing alone: concept encoder, P_CE, router, selection
+            planner = getattr(plan, "__self__", None)  # CoRDE's one-call planner
+            if planner is not None and hasattr(planner, "expert"):  # its routing alone (fused, or the exact rule)
                 norm = policy.teacher.obs_normalizer.normalize(obs)
                 metrics[f"latency_ms_{name}_route_b{batch}"] = statistics.median(
-                    median_ms(lambda: choose(obs, norm), cfg.latency.repeats, cfg.latency.warmup, device)
+                    median_ms(lambda: planner.expert(obs, norm), cfg.latency.repeats, cfg.latency.warmup, device)
                     for _ in range(int(cfg.latency.rounds)))
+                if planner.fused:  # the same plan routed by the exact rule, for the fused router's saving
+                    exact = plan_call(policy, nfe=int(nfe), fused=False, **sample_kwargs)
+                    metrics[f"latency_ms_{name}_exact_nfe{nfe}_b{batch}"] = statistics.median(
+                        median_ms(lambda: exact(obs), cfg.latency.repeats, cfg.latency.warmup, device)
+                        for _ in range(int(cfg.latency.rounds)))
         metrics[f"latency_ms_{name}_nfe{nfe}"] = row[f"b{cfg.latency.batch_sizes[0]}"]
         if cfg.latency.quality and eval_cfg is not None:
             sampling = {k: eval_cfg.get(k) for k in SAMPLING_KEYS} | {"nfe": int(nfe)}

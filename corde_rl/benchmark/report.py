@@ -178,7 +178,24 @@ def latency_section(latency: dict | None) -> list[str]:
         if ratio is not None:
             lines.append(f"- teacher (NFE 64) / CoRDE (NFE 1) at batch {b}: **{ratio:.1f}x** per chunk "
                          "(paper, Pushing: 21x)")
+    lines += one_call_lines(latency, batches)
     return lines + [""] + step_cost_section(latency)
+
+
+def one_call_lines(latency: dict, batches) -> list[str]:
+    """A one-call CoRDE plan against one teacher call (the teacher's NFE-1 plan), fused and exact routing."""
+    lines = []
+    for b in batches:
+        teacher, corde = latency.get(f"latency_ms_teacher_nfe1_b{b}"), latency.get(f"latency_ms_corde_nfe1_b{b}")
+        if not teacher or corde is None:
+            continue
+        exact = latency.get(f"latency_ms_corde_exact_nfe1_b{b}")
+        route = latency.get(f"latency_ms_corde_route_b{b}")
+        lines.append(f"- one CoRDE plan at NFE 1 / one teacher call at batch {b}: **{corde / teacher:.2f}x** "
+                     f"({corde:.3f} against {teacher:.3f} ms" + (f"; routing alone {route:.3f} ms" if route else "")
+                     + (f"; routed by the exact rule instead of the fused router {exact:.3f} ms, {exact / teacher:.2f}x"
+                        if exact else "") + ")")
+    return lines
 
 
 def step_cost_names(latency: dict) -> list[str]:

@@ -161,7 +161,8 @@ def latency_section(latency: dict | None) -> list[str]:
     commit = f"commit {str(git['commit'])[:10]}{', dirty' if git.get('dirty') else ''}; " if git.get("commit") else ""
     lines = [f"`python recipes/benchmark.py part=latency` ({latency.get('date', '?')}; {commit}{latency['device']}, "
              f"{latency['threads']} threads; one chunk from noise, median of {latency.get('repeats', '?')} calls; "
-             f"success / entropy over {latency.get('quality_episodes', '?')} rollouts at that NFE):", "",
+             f"success / entropy over {latency.get('quality_episodes', '?')} rollouts at that NFE"
+             + (f"; CoRDE: `{latency['corde_checkpoint']}`" if latency.get("corde_checkpoint") else "") + "):", "",
              "| policy | NFE | " + " | ".join(f"ms, batch {b}" for b in batches) + " | success | task entropy |",
              "|---|---|" + "---|" * len(batches) + "---|---|"]
     for name in ("teacher", "corde", "vdd"):

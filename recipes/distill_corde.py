@@ -14,6 +14,7 @@ from omegaconf import DictConfig
 from tensordict import TensorDict
 
 from corde_rl.builders import Builder, start_run
+from corde_rl.evaluation.demo_routing import demo_stage_routing
 from corde_rl.evaluation.pictures import save_rollout_artefacts
 from corde_rl.evaluation.rollout_routing import rollout_report
 from corde_rl.metrics.expert_usage import plot_concepts_experts_tasks, rollout_experts
@@ -67,6 +68,9 @@ def main(cfg: DictConfig) -> dict:
     fused = policy.fused_router is not None and corde_sampling["nfe"] == 1  # the one-call planner routes fused
     rollout = rollout_report(policy.route_fused if fused else policy.route, policy.experts.n_experts, task=b.task,
                              result=results[0], run_dir=run_dir, device=device)
+    demo_routing = demo_stage_routing(policy.route_fused if fused else policy.route, dataset, device=device,
+                                      n_obs_steps=teacher.n_obs_steps, n_experts=policy.experts.n_experts,
+                                      run_dir=run_dir)
     if "usage_per_task" in rollout:  # concepts x experts x tasks in one picture
         per_task = concepts_by_task(b, policy, device)
         rollout["concepts_per_task"] = {name: row.tolist() for name, row in zip(b.task.groups, per_task)}
@@ -84,7 +88,7 @@ def main(cfg: DictConfig) -> dict:
         "params_router": count(policy.router.parameters()), "params_trunk": count(teacher.parameters()),
         "latency_ms_nfe1": median_ms(lambda: policy.sample_chunk(obs, nfe=1, fresh_start=sampling["fresh_start"]),
                                      20, 3, device),
-        "nfe_sweep": sweep, "rollout_routing": rollout, "fingerprints": b.fingerprints,
+        "nfe_sweep": sweep, "rollout_routing": rollout, "demo_routing": demo_routing, "fingerprints": b.fingerprints,
         "per_seed": per_seed} | {f"teacher_{k}": v for k, v in teacher_summary.items()}
     if fused:  # the fused router against the exact rule: on demo windows (at fusion) and along the rollouts
         exact, approx = (np.concatenate(rollout_experts(route, results[0], device)) for route in (policy.route,
@@ -111,6 +115,10 @@ def main(cfg: DictConfig) -> dict:
     print(f"rollouts (seed {per_seed[0]['seed']}): expert usage min {rollout['usage_min']:.3f}, "
           f"PPL {rollout['ppl']:.2f}, NMI(active expert, phase) {rollout.get('stage_nmi', float('nan')):.3f}"
           + (f", NMI(active expert, task) {rollout['task_nmi']:.3f}" if "task_nmi" in rollout else ""))
+    if demo_routing is not None:
+        print(f"demonstrations ({demo_routing['steps']} steps): NMI(active expert, demonstrator stage) "
+              f"{demo_routing['stage_nmi']:.3f}" + (f", NMI(active expert, (task, stage)) {demo_routing['task_stage_nmi']:.3f}"
+                                                    if "task_stage_nmi" in demo_routing else ""))
     if "success_rate_per_task" in summary:
         width = max(9, len(method) + 2)
         print(f"{'per task':26s}{'teacher':>9s}{method:>{width}s}")

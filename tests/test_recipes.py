@@ -114,7 +114,9 @@ def test_distill_corde_smoke_reuses_cached_demos_and_teacher(teacher_run):
         assert key in metrics, key
     assert metrics["params_experts"] == lora_parameter_count(64, 2, 8, 3)  # the smoke run's K, rank and trunk
     assert (metrics["nfe"], metrics["n_action_steps"], metrics["warm_start"]) == (1, 1, 0.2)  # distill/corde.yaml
-    for picture in ("p_ce.png", "rollouts_by_expert.png", "expert_usage.png"):
+    demo = metrics["demo_routing"]  # Avoiding's demonstrator labels its stages: the router's alignment on the demos
+    assert 0.0 <= demo["stage_nmi"] <= 1.0 and abs(sum(demo["stage_share"].values()) - 1) < 1e-6
+    for picture in ("p_ce.png", "rollouts_by_expert.png", "expert_usage.png", "experts_by_demo_stage.png"):
         assert (base / "corde" / picture).stat().st_size > 1000, picture
     assert len(finished(base / "cache" / "teacher")) == 1  # the smoke teacher, trained once
     assert "corde" in proc.stdout

@@ -309,6 +309,21 @@ def test_sampling_merges_a_policys_own_scheme_over_the_runs(make):
     assert SamplingConfig().merge(None) == SamplingConfig()
 
 
+@pytest.mark.parametrize("suite", ["libero_object", "libero_spatial", "libero_goal", "libero_10"])
+def test_a_libero_suite_plans_every_policy_from_noise(make, suite):
+    """On LIBERO warm replans lost grasps (docs/libero.md): the suite's yaml makes the teacher's plans and
+    CoRDE's (4 actions a plan, one refine) start from noise in the main job, over distill/*'s warm default."""
+    from corde_rl.config import validate_config
+
+    for distill in ("corde", "cadence"):
+        s = validate_config(make("distill_corde", f"task={suite}", f"distill={distill}"))
+        corde = s.eval.sampling().merge(s.distill.sampling()).to_dict()
+        assert (s.eval.warm_start, corde["warm_start"]) == (None, None)
+        assert (corde["n_action_steps"], corde["refine_start"], corde["nfe"]) == (4, 0.2, 1)
+    avoiding = validate_config(make("distill_corde", "task=avoiding"))
+    assert avoiding.eval.sampling().merge(avoiding.distill.sampling()).warm_start == 0.2
+
+
 @pytest.mark.parametrize("choice", ["default", "trunk"])
 def test_a_vdd_backbone_reads_its_own_yaml_net_settings(make, choice):
     from corde_rl.config import VDDConfig

@@ -20,3 +20,8 @@ eval:
   workers: 2          # simulator-bound: one process per core
   warm_start: null    # every plan from noise: on LIBERO-Object warm replans lost grasps (0.78 against 0.90
                       # fresh, 100 episodes; docs/libero.md)
+distill:
+  eval:               # CoRDE's scheme on LIBERO: fresh plans too, 4 actions a plan, 2 calls (a refine from 0.2);
+    warm_start: null  # null takes eval.warm_start (null above). Warm plans per step lost grasps (0.69 against
+    n_action_steps: 4 # 0.78, 100 episodes; docs/libero.md). The task yaml loads after distill/*: this wins there too
+    refine_start: 0.2

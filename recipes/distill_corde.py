@@ -66,9 +66,10 @@ def main(cfg: DictConfig) -> dict:
     save_rollout_artefacts(b.task, results[0], run_dir=run_dir,
                            title=f"CoRDE: success {per_seed[0]['success_rate']:.2f}", plot=False)
     fused = policy.fused_router is not None and corde_sampling["nfe"] == 1  # the one-call planner routes fused
-    rollout = rollout_report(policy.route_fused if fused else policy.route, policy.experts.n_experts, task=b.task,
-                             result=results[0], run_dir=run_dir, device=device)
-    demo_routing = demo_stage_routing(policy.route_fused if fused else policy.route, dataset, device=device,
+    route = policy.route_fused if fused else policy.route
+    rollout = rollout_report(route, policy.experts.n_experts, task=b.task, result=results[0], run_dir=run_dir,
+                             device=device)
+    demo_routing = demo_stage_routing(route, dataset, device=device,
                                       n_obs_steps=teacher.n_obs_steps, n_experts=policy.experts.n_experts,
                                       run_dir=run_dir)
     if "usage_per_task" in rollout:  # concepts x experts x tasks in one picture
@@ -91,8 +92,8 @@ def main(cfg: DictConfig) -> dict:
         "nfe_sweep": sweep, "rollout_routing": rollout, "demo_routing": demo_routing, "fingerprints": b.fingerprints,
         "per_seed": per_seed} | {f"teacher_{k}": v for k, v in teacher_summary.items()}
     if fused:  # the fused router against the exact rule: on demo windows (at fusion) and along the rollouts
-        exact, approx = (np.concatenate(rollout_experts(route, results[0], device)) for route in (policy.route,
-                                                                                                 policy.route_fused))
+        exact, approx = (np.concatenate(rollout_experts(r, results[0], device)) for r in (policy.route,
+                                                                                         policy.route_fused))
         record = json.loads((b.corde_path.parent / FUSION_RECORD).read_text())  # written at fusion (demo windows)
         metrics["fused_routing"] = {"steps": record["fuse_steps"], "agreement": record["fuse_agreement"],
                                     "kl": record["fuse_kl"], "rollout_agreement": float((exact == approx).mean())}

@@ -42,9 +42,9 @@ def demo_stage_routing(route, dataset, *, n_obs_steps: int, n_experts: int, devi
     z, p = experts.numpy(), phase.numpy()
     per = usage_by_group([z[p == s] for s in stages], np.arange(len(stages)), n_groups=len(stages), n_experts=n_experts)
     report["experts_by_stage"] = {int(s): row.tolist() for s, row in zip(stages, per)}
-    report["stage_share"] = {int(s): float((p == s).mean()) for s in stages}
+    report["stage_share"] = share = {int(s): float((p == s).mean()) for s in stages}
     if run_dir is not None:
-        plot_usage_by_group(per, [f"stage {s} ({(p == s).mean():.0%})" for s in stages],
+        plot_usage_by_group(per, [f"stage {s} ({share[s]:.0%})" for s in stages],
                             Path(run_dir) / "experts_by_demo_stage.png",
                             title=f"{name}: share of each demonstrator stage's steps per expert (demos)")
     return report

@@ -1,11 +1,11 @@
 """The artefact store: every artefact (demos, teacher, concept encoder, CoRDE, VDD) built once, then reused.
 
 An artefact's directory is named by its fingerprint: a hash of its kind, the config that shapes it,
-the fingerprints and file contents of the artefacts it was built from (a CoRDE by its teacher's and its
-encoder's) and
-its code identity (a hash of the source files that build it and the versions of torch, torchrl,
-tensordict, numpy, the simulators; ``corde_rl.utils.source_hash``), so a changed config, upstream
-artefact or source file builds a new one, and everything downstream with it.
+the file contents of the artefacts it was built from (a CoRDE by its teacher's and its encoder's; an
+upstream rebuilt into the same bytes by other code keeps everything downstream) and its code identity
+(a hash of the source files that build it and the versions of torch, torchrl, tensordict, numpy, the
+simulators; ``corde_rl.utils.source_hash``), so a changed config, upstream artefact or source file
+builds a new one, and everything downstream whose inputs changed with it.
 
 - Built in a temporary directory and renamed into place only when finished: an interrupted build
   never shadows a good one and a failed rebuild loses nothing. A build gets a resume directory of its
@@ -71,8 +71,10 @@ def _upstream_keys(upstream) -> tuple[dict, dict]:
     """({name: fingerprint}, {name: stable key}) of upstream Artefacts or plain fingerprints."""
     fps, stable = {}, {}
     for name, up in sorted((upstream or {}).items()):
-        fps[name] = (f"{up.fingerprint}:{up.content}" if up.content else up.fingerprint) \
-            if isinstance(up, Artefact) else str(up)
+        # an upstream whose bytes are known is keyed by them alone: rebuilt by other code into the same
+        # bytes (a demonstrator edit that leaves this task's demos unchanged), what was built on it stands
+        fps[name] = (f"content:{up.content}" if up.content else up.fingerprint) if isinstance(up, Artefact) \
+            else str(up)
         stable[name] = (up.stable_key or up.fingerprint) if isinstance(up, Artefact) else str(up)
     return fps, stable
 

@@ -191,3 +191,16 @@ def test_an_upstream_rebuilt_with_other_bytes_rekeys_what_was_built_on_it(tmp_pa
     calls = []
     again = cached(tmp_path, "corde", config={}, upstream={"teacher": rebuilt}, build=writer("c2", calls))
     assert calls and again.fingerprint != corde.fingerprint
+
+
+def test_an_upstream_rebuilt_by_other_code_into_the_same_bytes_keeps_what_was_built_on_it(tmp_path):
+    demos = cached(tmp_path, "demos", config={}, code={"source": "aaa"}, build=writer("d", []))
+    teacher = cached(tmp_path, "teacher", config={}, upstream={"demos": demos}, build=writer("t", []))
+    same_bytes = cached(tmp_path, "demos", config={}, code={"source": "bbb"}, build=writer("d", []))
+    assert same_bytes.built and same_bytes.fingerprint != demos.fingerprint
+    calls = []
+    again = cached(tmp_path, "teacher", config={}, upstream={"demos": same_bytes}, build=writer("t2", calls))
+    assert not calls and again.fingerprint == teacher.fingerprint
+    other_bytes = cached(tmp_path, "demos", config={}, code={"source": "ccc"}, build=writer("d, other", []))
+    rebuilt = cached(tmp_path, "teacher", config={}, upstream={"demos": other_bytes}, build=writer("t3", calls))
+    assert calls and rebuilt.fingerprint != teacher.fingerprint

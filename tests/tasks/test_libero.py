@@ -9,7 +9,9 @@ from torchrl.envs.utils import check_env_specs  # noqa: E402
 
 from corde_rl.tasks import get_task  # noqa: E402
 from corde_rl.tasks.libero import ENTITY_SLOTS, JOINT_SLOTS, TASK_NAMES  # noqa: E402
-from corde_rl.tasks.libero.demonstrator import DEMO_DEFAULTS, run_episode  # noqa: E402
+from corde_rl.tasks.libero.control import hold_orientation  # noqa: E402
+from corde_rl.tasks.libero.demonstrator import (DEMO_DEFAULTS, MAX_REGRASPS, PickPlace, Style,  # noqa: E402
+                                                run_episode, start_seed)
 from corde_rl.tasks.libero.scene import Scene, feature_dim  # noqa: E402
 from corde_rl.tasks.libero.suites import N_INIT_STATES, NEIGHBOUR_SLOTS, suite_tasks  # noqa: E402
 
@@ -159,6 +161,54 @@ def test_scripted_pick_and_place_succeeds(scene):
     assert wins == 2
 
 
+def test_a_grasp_that_closes_on_nothing_opens_and_tries_again(scene):
+    """Fingers that close on air (or lose the object as it lifts) send the pick back to its approach, the grasp chosen
+    anew, at most MAX_REGRASPS times; then it goes on."""
+    scene.reset_sampled(2100)
+    start = scene.robot_state()
+    assert np.isclose(scene.open_gap(), 0.08)  # the Panda's fingers, 4 cm each
+    pick = PickPlace(scene, "alphabet_soup_1", destination="basket_1_contain_region",
+                     style=Style.draw(np.random.default_rng(0), DEMO_DEFAULTS), down=start[3:7], home=start[:3])
+    tries = []
+    for _ in range(MAX_REGRASPS + 1):
+        pick.orientation(scene.robot_state()[3:7])
+        pick.stage = pick.stages.index("grasp")  # closing high above the table, with nothing between the fingers
+        for _ in range(40):
+            state = scene.robot_state()
+            action = np.zeros(7)
+            action[3:6] = hold_orientation(state[3:7], pick.orientation(state[3:7]))
+            action[:3], action[6] = pick.act(state[:3])
+            scene.step(action)
+            if pick.stages[pick.stage] != "grasp":
+                break
+        tries.append((pick.stages[pick.stage], pick.regrasps, action[6]))
+    assert tries[:MAX_REGRASPS] == [("approach", k + 1, -1.0) for k in range(MAX_REGRASPS)]
+    assert tries[-1][0] == "lift" and tries[-1][1] == MAX_REGRASPS
+
+
+def test_a_carton_let_go_off_centre_stays_in_the_basket():
+    """The milk carton, grasped 1.4 cm off its centre with the palm on its ridge: a hand that rose as soon as it
+    was told to open carried the carton up on one fingertip (this start failed so before the release waited for the
+    fingers and the open hand centred over the carton)."""
+    spec = suite_tasks("libero_object")[7]
+    scene = Scene(spec, entity_slots=ENTITY_SLOTS["libero_object"], joint_slots=JOINT_SLOTS["libero_object"])
+    scene.reset_sampled(start_seed(0, 7, 15))
+    episode = run_episode(scene, np.random.default_rng([0, 7, 15]), max_steps=280, cfg=DEMO_DEFAULTS)
+    assert episode["success"]
+    scene.close()
+
+
+def test_a_sampled_start_is_at_rest():
+    """LIBERO's sampler drops the bowl "on the cookie box" from 16 cm above it; a sampled start lets it land first."""
+    spec = suite_tasks("libero_spatial")[3]
+    scene = Scene(spec, entity_slots=ENTITY_SLOTS["libero_spatial"], joint_slots=JOINT_SLOTS["libero_spatial"])
+    scene.reset_sampled(100)
+    assert scene.fastest_object() < 0.01
+    bowl_bottom, box_top = scene.entity_points("akita_black_bowl_1")[:, 2].min(), scene.entity_points("cookies_1")[:, 2].max()
+    assert abs(bowl_bottom - box_top) < 0.005
+    scene.close()
+
+
 def test_libero_hdf5_layout_round_trip(scene, tmp_path):
     """Scripted demos -> LIBERO's files (data/demo_i/actions, states, obs/*) -> demos whose observations are
     rebuilt from the recorded states: the same observations, actions and task."""
@@ -219,7 +269,7 @@ def test_objects_on_a_fixture_region_start_where_the_fixed_starts_put_them():
     for seed in range(2):
         scene.reset_sampled(seed)
         sampled = scene.entity_pose("akita_black_bowl_1")[0]
-        assert np.abs(sampled[:2] - fixed[:2]).max() < 0.08 and abs(sampled[2] - fixed[2]) < 1e-6
+        assert np.abs(sampled[:2] - fixed[:2]).max() < 0.08 and abs(sampled[2] - fixed[2]) < 2e-3  # settled
     scene.close()
 
 

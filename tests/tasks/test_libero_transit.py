@@ -1,7 +1,7 @@
 """The LIBERO demonstrator's way between two points: what a path must pass over, and the waypoints around it."""
 import numpy as np
 
-from corde_rl.tasks.libero.control import FAR_OUT, TRANSIT_MARGIN, path_clearance, transit
+from corde_rl.tasks.libero.control import FAR_OUT, RELEASE_LIMIT, TRANSIT_MARGIN, let_go, path_clearance, transit
 from corde_rl.tasks.libero.scene import box_points
 
 HOME = np.array([-0.2, 0.0, 1.18])
@@ -42,3 +42,14 @@ def test_a_low_hand_far_out_heads_home_at_its_height_before_rising():
     assert np.linalg.norm(eef[:2] - HOME[:2]) > FAR_OUT
     waypoint = transit(eef, goal, drawer, HOME)
     assert np.allclose(waypoint, [HOME[0], HOME[1], eef[2]])
+
+
+def test_a_release_waits_until_the_fingers_have_opened():
+    """The fingers lag the open command: a release lasts until their gap has grown 1 cm past the grip's, or nearly to
+    the open hand's for a wide object, never under 7 steps and at most RELEASE_LIMIT."""
+    held, wide_open = 0.054, 0.08  # a carton 5.4 cm across
+    assert not let_go(0.054, held, wide_open, steps=7)   # still closed on it
+    assert not let_go(0.078, held, wide_open, steps=5)   # open, but too soon
+    assert let_go(0.065, held, wide_open, steps=7)
+    assert not let_go(0.074, 0.075, wide_open, steps=9) and let_go(0.0775, 0.075, wide_open, steps=9)  # 7.5 cm wide
+    assert let_go(held, held, wide_open, steps=RELEASE_LIMIT + 1)  # it gives up waiting

@@ -10,6 +10,14 @@ STAGE_LIMIT = 80  # steps before a stage gives up on its target and moves on
 HAND_RADIUS = 0.08  # metres about the gripper's path within which what stands below must pass under the hand
 TRANSIT_MARGIN = 0.05  # metres the gripper passes above the highest thing near its path
 FAR_OUT = 0.15  # metres (horizontally) from the episode's start beyond which a low hand rises on its way back
+RELEASE_LIMIT = 30  # steps a release waits at most for the fingers to open
+
+
+def let_go(gap: float, gap_held: float, gap_open: float, steps: int) -> bool:
+    """Whether a release is over: after 6 steps, once the fingers' gap has grown 1 cm past the grip's (or nearly to
+    the open hand's). The fingers lag the command by several steps; a hand that rises before they open lifts
+    what it held with it."""
+    return steps > 6 and gap >= min(gap_held + 0.01, gap_open - 0.003) or steps > RELEASE_LIMIT
 
 
 def towards(eef: np.ndarray, target: np.ndarray, gain: float) -> np.ndarray:

@@ -16,11 +16,14 @@ import numpy as np
 from corde_rl.tasks.base import NoDemonstrator
 from corde_rl.tasks.libero.articulation import Drawer, TurnKnob, is_shut
 from corde_rl.tasks.libero.clearing import free_spot, opened_points, overhung
-from corde_rl.tasks.libero.control import (FAR_OUT, STAGE_LIMIT, finger_axis, hold_orientation, orientation_error,
+from corde_rl.tasks.libero.control import (FAR_OUT, STAGE_LIMIT, finger_axis, let_go, hold_orientation, RELEASE_LIMIT, orientation_error,
                                            path_clearance, towards, transit, yawed)
 from corde_rl.tasks.libero.grasping import choose_grasp, narrowest_width
 
 PICK_PLACE_STAGES = ("approach", "descend", "grasp", "lift", "carry", "lower", "release", "retreat")
+EMPTY_GAP = 0.004  # metres: fingers closed nearer than this hold nothing
+MAX_REGRASPS = 2
+CENTRE_STEPS = 10  # steps a retreat spends at most centring the open hand over what it let go
 RELEASE_GAP = 0.015  # the held object's bottom over the destination's top when it is let go (m)
 CARRY_GAP = 0.03  # the held object's bottom over the highest thing near its way when carried (m)
 SHARED_GAP = 0.02  # metres between objects placed side by side on one region (at their narrowest)
@@ -130,6 +133,7 @@ class PickPlace:
         self.stage, self.timer, self.lift_z, self.in_stage, self.last_eef = 0, 0, None, 0, None
         self.wanted, self.top_z, self.grasp, self.held, self.release_z = None, None, None, None, None
         self.chosen_at, self.backing, self.entry = None, None, None
+        self.gap_open, self.gap_held, self.last_gap, self.regrasps = scene.open_gap(), None, np.inf, 0
 
     def orientation(self, current_xyzw: np.ndarray) -> np.ndarray:
         """The gripper orientation this primitive holds, chosen from the object's shape and its neighbours at its
@@ -201,10 +205,12 @@ class PickPlace:
         elif name == "descend":
             target = np.array([spot[0], spot[1], obj[2] + self.grasp.height])
             reached = np.linalg.norm(target - eef) < 0.008
-        elif name == "grasp":
+        elif name == "grasp":  # until the fingers stop closing (they lag the command)
             target, grip = eef, 1.0
             self.timer += 1
-            reached = self.timer > 8
+            gap = self.scene.finger_gap()
+            reached = self.timer > 8 and abs(gap - self.last_gap) < 5e-4 or self.timer > RELEASE_LIMIT
+            self.last_gap = gap
         elif name == "lift":
             target, grip = np.array([eef[0], eef[1], self.lift_z]), 1.0
             reached = abs(target[2] - eef[2]) < 0.02
@@ -217,7 +223,11 @@ class PickPlace:
         elif name == "release":
             target = eef
             self.timer += 1
-            reached = self.timer > 6
+            self.gap_held = self.scene.finger_gap() if self.timer == 1 else self.gap_held
+            reached = let_go(self.scene.finger_gap(), self.gap_held, self.gap_open, self.timer)
+        elif np.linalg.norm(self.grasp.offset) == 0 and self.in_stage < CENTRE_STEPS and np.linalg.norm(
+                obj[:2] - eef[:2]) > 0.004:  # a retreat from a centred grasp: the open hand centres over the object
+            target = np.r_[obj[:2], eef[2]]  # first (an off-centre hand's finger still touches it, lifts it)
         else:  # retreat (from a spot moved to on the way: only clear of the object)
             target = np.array([eef[0], eef[1], self.release_z + 0.06 if self.aside else self.lift_z])
             reached = abs(target[2] - eef[2]) < 0.02
@@ -226,6 +236,11 @@ class PickPlace:
         self.last_eef = eef.copy()
         stalled = (name in ("descend", "lower") and self.in_stage > 5 or name == "carry" and self.in_stage > 10) and (
             moved < 5e-4)  # blocked by contact, or carrying at the edge of reach (lower from there)
+        if name in ("grasp", "lift") and (reached or name == "lift") and self.scene.finger_gap() < EMPTY_GAP and (
+                self.regrasps < MAX_REGRASPS):  # closed on nothing, or it slipped out: open, choose again, retry
+            self.stage, self.timer, self.in_stage, self.wanted, self.backing = 0, 0, 0, None, None
+            self.regrasps += 1
+            return towards(eef, np.r_[eef[:2], eef[2] + 0.02], s.gain), -1.0
         if reached or stalled or self.in_stage > STAGE_LIMIT:
             if name == "grasp":
                 self.lift_z = self.carry_z(eef, obj, dest)

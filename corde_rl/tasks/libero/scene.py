@@ -110,6 +110,27 @@ class Scene:
         if placed:
             self._mujoco.mj_forward(self.model, self.data)
             self.set_flat_state(self.flat_state())
+        self.settle()
+
+    def settle(self, min_steps: int = 3, max_steps: int = 60, speed: float = 0.01) -> None:
+        """Steps with the arm held still and the hand opening until no movable object moves faster than ``speed``
+        (m/s; after ``min_steps``, at most ``max_steps``): the sampler drops some objects from above their support
+        (a bowl onto a cookie box falls 16 cm), and a grasp chosen while one still falls or rolls misses it."""
+        hold = np.r_[np.zeros(6), -1.0]
+        for step in range(max_steps):
+            if step >= min_steps and self.fastest_object() < speed:
+                return
+            self.step(hold)
+
+    def fastest_object(self) -> float:
+        """The largest linear speed of a movable object's free joint (m/s)."""
+        fastest = 0.0
+        for obj in self.inner.objects_dict.values():
+            for joint in obj.joints:
+                j = self.model.joint(joint)
+                if j.type[0] == self._mujoco.mjtJoint.mjJNT_FREE:
+                    fastest = max(fastest, float(np.linalg.norm(self.data.qvel[j.dofadr[0]:j.dofadr[0] + 3])))
+        return fastest
 
     def _place_on_regions(self, rng: np.random.Generator) -> bool:
         inner, composite = self.inner, self.inner.conditional_placement_initializer
@@ -223,6 +244,17 @@ class Scene:
     def robot_state(self) -> np.ndarray:
         o = self._obs
         return np.concatenate([o["robot0_eef_pos"], o["robot0_eef_quat"], o["robot0_gripper_qpos"]])
+
+    def finger_gap(self) -> float:
+        """How far apart the gripper's fingers stand (m)."""
+        fingers = self._obs["robot0_gripper_qpos"]
+        return float(fingers[0] - fingers[1])
+
+    def open_gap(self) -> float:
+        """The fingers' gap with the hand fully open (their joints' limits)."""
+        joints = self.inner.robots[0].gripper.joints
+        (_, high), (low, _) = (self.model.jnt_range[self.model.joint(name).id] for name in joints)
+        return float(high - low)
 
     def neighbours(self, count: int | None = None) -> list[str]:
         """Up to ``count`` (default: the scene's ``neighbour_slots``) movable objects outside the goal, nearest (horizontally) the goal's

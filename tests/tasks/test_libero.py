@@ -265,6 +265,7 @@ def test_objects_on_a_fixture_region_start_where_the_fixed_starts_put_them():
     spec = suite_tasks("libero_spatial")[7]
     scene = Scene(spec, entity_slots=ENTITY_SLOTS["libero_spatial"], joint_slots=JOINT_SLOTS["libero_spatial"])
     scene.reset_to(spec.init_states()[0])
+    scene.settle()  # the fixed start holds the bowl 8 cm above the stove until the simulation runs
     fixed = scene.entity_pose("akita_black_bowl_1")[0]
     for seed in range(2):
         scene.reset_sampled(seed)

@@ -9,7 +9,7 @@ from torch import nn
 
 from corde_rl.data.normalizer import Normalizer
 from corde_rl.diffusion import PREDICTION_TYPES, NoiseSchedule, sample
-from corde_rl.nets import make_denoiser
+from corde_rl.nets.denoisers import make_denoiser
 from corde_rl.utils.registry import register_kind
 
 

@@ -204,3 +204,18 @@ def test_an_upstream_rebuilt_by_other_code_into_the_same_bytes_keeps_what_was_bu
     other_bytes = cached(tmp_path, "demos", config={}, code={"source": "ccc"}, build=writer("d, other", []))
     rebuilt = cached(tmp_path, "teacher", config={}, upstream={"demos": other_bytes}, build=writer("t3", calls))
     assert calls and rebuilt.fingerprint != teacher.fingerprint
+
+
+def test_each_kinds_code_identity_covers_what_shapes_it_and_not_what_only_the_students_use():
+    """A teacher's weights do not depend on the LoRA experts or the router: editing them must not retrain every
+    teacher (a LIBERO one takes hours); CoRDE's identity covers them. Demos cover the task's demonstrator."""
+    from corde_rl.builders import KIND_SOURCES
+    from corde_rl.utils.source_hash import closure
+
+    teacher, _ = closure(KIND_SOURCES["teacher"])
+    corde, _ = closure(KIND_SOURCES["corde"])
+    demos, _ = closure(KIND_SOURCES["demos"] + ("corde_rl.tasks.libero",))
+    students = {"corde_rl.nets.lora", "corde_rl.nets.lora_experts", "corde_rl.nets.router", "corde_rl.policies.corde"}
+    assert not students & set(teacher) and students <= set(corde)
+    assert {"corde_rl.nets.denoisers", "corde_rl.training.teacher", "corde_rl.objectives.diffusion"} <= set(teacher)
+    assert "corde_rl.tasks.libero.demonstrator" in demos and not {"corde_rl.policies.diffusion"} & set(demos)

@@ -5,14 +5,18 @@ Demos -> teacher -> concept encoder (all cached, shared with distill_corde) -> C
 grown for `incremental.new_tasks`, the old experts frozen -> the retrain-all reference (CoRDE with
 K + K' experts on every task: distill_corde's model). All three evaluated on every task; metrics.json
 holds old-task success before and after the growth (forgetting), new-task success against retraining
-all, the parameters each route adds and its training time.
+all, the parameters each route adds and its training time, and LIBERO's lifelong measures for these two
+stages (old tasks, then new): forward transfer (each stage's tasks right after they are learnt) and
+backward transfer (the old tasks' change after the new ones; negative is forgetting).
+
+`incremental.new_tasks` takes task names or indices: `task=libero_object 'incremental.new_tasks=[7,8,9]'`.
 """
 
 import hydra
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from corde_rl.builders import Builder, growth_steps, start_run
+from corde_rl.builders import Builder, growth_steps, make_task, start_run
 from corde_rl.utils.checkpoint import copy_checkpoint
 from corde_rl.utils.timing import training_record
 from corde_rl.utils.run_record import write_metrics
@@ -29,6 +33,30 @@ def task_means(summary: dict, old: list[str], new: list[str]) -> dict:
                                  for m in summary["_per_seed"]]}
 
 
+def resolve_new_tasks(cfg: DictConfig) -> None:
+    """``incremental.new_tasks`` entries that are indices (LIBERO's task names are sentences) become names."""
+    entries = list(cfg.incremental.new_tasks)
+    if not any(isinstance(e, int) or str(e).isdigit() for e in entries):
+        return
+    groups = list(make_task(cfg).groups or [])
+    names = []
+    for entry in entries:
+        if isinstance(entry, int) or str(entry).isdigit():
+            if not 0 <= int(entry) < len(groups):
+                raise ValueError(f"incremental.new_tasks: index {entry} is not a task of '{cfg.task.name}' "
+                                 f"(it has {len(groups)}: 0 to {len(groups) - 1})")
+            entry = groups[int(entry)]
+        names.append(str(entry))
+    cfg.incremental.new_tasks = names
+
+
+def lifelong_transfer(metrics: dict) -> dict:
+    """LIBERO's forward and backward transfer (Liu et al., 2023) over two stages, old tasks then new, from the
+    success at the end of each stage's training (LIBERO also averages over checkpoints within a stage)."""
+    before, after_old = metrics["base"]["old_tasks_success"], metrics["incremental"]["old_tasks_success"]
+    return {"fwt": (before + metrics["incremental"]["new_tasks_success"]) / 2, "bwt": after_old - before}
+
+
 def number(value) -> str:
     return "n/a" if value is None else f"{value:.2f}"
 
@@ -39,6 +67,7 @@ def lora_params(policy, experts: slice) -> int:
 
 @hydra.main(config_path="config", config_name="distill_incremental", version_base="1.3")
 def main(cfg: DictConfig) -> dict:
+    resolve_new_tasks(cfg)
     run_dir, device, logger = start_run(cfg, "distill_incremental")
     b = Builder(cfg, device=device, logger=logger)
     groups, inc = b.task.groups, cfg.incremental
@@ -81,6 +110,7 @@ def main(cfg: DictConfig) -> dict:
     grown_params = lora_params(grown, slice(k, None)) + int(inc.new_experts) * (grown.router_net.net[-1].in_features + 1)
     metrics |= {"params_added": grown_params, "params_base_experts": lora_params(base, slice(None)),
                 "forgetting": metrics["base"]["old_tasks_success"] - metrics["incremental"]["old_tasks_success"]}
+    metrics["lifelong"] = lifelong_transfer(metrics)
     if "retrain_all" in routes:
         full_new = metrics["retrain_all"]["new_tasks_success"]
         metrics["new_over_retrain_all"] = metrics["incremental"]["new_tasks_success"] / full_new if full_new else None
@@ -97,6 +127,8 @@ def main(cfg: DictConfig) -> dict:
     print(f"forgetting (old tasks, base - incremental) {metrics['forgetting']:+.3f}; parameters added {grown_params:,}"
           + (f"; new tasks vs retrain all {number(metrics['new_over_retrain_all'])}, training time "
              f"{number(metrics['time_over_retrain_all'])}x of it" if "retrain_all" in routes else ""))
+    print(f"LIBERO's lifelong measures over the two stages: forward transfer {metrics['lifelong']['fwt']:.3f}, "
+          f"backward transfer {metrics['lifelong']['bwt']:+.3f}")
     print(f"run directory: {run_dir}")
     return metrics
 

@@ -323,13 +323,17 @@ def test_metaworld_mt10_through_the_recipes(tmp_path):
     assert list(concepts) == names and all(sum(row) == pytest.approx(1.0, abs=1e-4) for row in concepts.values())
     assert (tmp_path / "corde" / "concepts_experts_tasks.png").stat().st_size > 1000
 
-    # incremental experts on the same cache: its retrain-all route is the model distill_corde just made
-    run_recipe("distill_incremental", *common, f"hydra.run.dir={tmp_path / 'inc'}")
+    # incremental experts on the same cache (the new tasks by index): its retrain-all route is the model
+    # distill_corde just made
+    run_recipe("distill_incremental", *common, "incremental.new_tasks=[7,8,9]", f"hydra.run.dir={tmp_path / 'inc'}")
     inc = json.loads((tmp_path / "inc" / "metrics.json").read_text())
     assert inc["fingerprints"]["corde_retrain_all"] == m["fingerprints"]["corde"]
     assert inc["new_tasks"] == names[-3:] and inc["old_tasks"] == names[:-3]
     assert inc["forgetting"] == pytest.approx(inc["base"]["old_tasks_success"] - inc["incremental"]["old_tasks_success"])
     assert (inc["base"]["n_experts"], inc["incremental"]["n_experts"]) == (6, 8)
+    assert inc["lifelong"]["bwt"] == pytest.approx(-inc["forgetting"])
+    assert inc["lifelong"]["fwt"] == pytest.approx((inc["base"]["old_tasks_success"]
+                                                    + inc["incremental"]["new_tasks_success"]) / 2)
     base, _ = load_checkpoint(tmp_path / "inc" / "corde_base.pt")
     grown, _ = load_checkpoint(tmp_path / "inc" / "corde_incremental.pt")
     for old_layer, new_layer in zip(base.experts.lora_layers, grown.experts.lora_layers, strict=True):
@@ -362,3 +366,19 @@ def test_torchrun_with_two_ranks_runs_the_main_recipe(tmp_path):
     assert metrics["world_size"] == 2 and metrics["artefacts"]["corde"]["fingerprint"]
     manifest = json.loads(next((tmp_path / "cache" / "corde").glob("*/artefact.json")).read_text())
     assert manifest["world_size"] == 2
+
+
+def test_incremental_new_tasks_by_index_name_an_index_out_of_range():
+    """A task index past the suite's end is a clear error naming the range, before anything is built."""
+    pytest.importorskip("metaworld")
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("distill_incremental", ROOT / "recipes" / "distill_incremental.py")
+    recipe = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(recipe)
+    cfg = OmegaConf.create({"task": {"name": "mt10"}, "env": {}, "incremental": {"new_tasks": [9, "reach-v3"]}})
+    recipe.resolve_new_tasks(cfg)
+    assert list(cfg.incremental.new_tasks) == ["window-close-v3", "reach-v3"]
+    cfg.incremental.new_tasks = [10]
+    with pytest.raises(ValueError, match=r"index 10 is not a task of 'mt10' \(it has 10: 0 to 9\)"):
+        recipe.resolve_new_tasks(cfg)

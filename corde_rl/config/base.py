@@ -138,7 +138,10 @@ def _kind(value: Any) -> str:
 
 
 def _plural(desc: str) -> str:
-    """'an integer' -> 'integers', 'a list of 2 integers' -> 'lists of 2 integers'."""
+    """'an integer' -> 'integers', 'a list of 2 integers' -> 'lists of 2 integers', 'a string or an integer' ->
+    'strings or integers'."""
+    if " or " in desc and not desc.startswith("a list"):
+        return " or ".join(_plural(part) for part in desc.split(" or "))
     head, _, rest = desc.removeprefix("a ").removeprefix("an ").partition(" ")
     return f"{head}s {rest}".strip()
 
@@ -147,7 +150,7 @@ def describe(hint: Any) -> str:
     args = typing.get_args(hint)
     if typing.get_origin(hint) in (typing.Union, types.UnionType):
         rest = [a for a in args if a is not type(None)]
-        return " or ".join(describe(a) for a in rest) + " or null"
+        return " or ".join(describe(a) for a in rest) + (" or null" if type(None) in args else "")
     if typing.get_origin(hint) is tuple:
         if len(args) == 2 and args[1] is Ellipsis:
             return f"a list of {_plural(describe(args[0]))}"
@@ -160,7 +163,7 @@ def describe(hint: Any) -> str:
 
 
 def coerce(key: str, value: Any, hint: Any) -> Any:
-    """``value`` as type ``hint`` (bool, int, float, str, dict, ``X | None``, ``tuple[X, ...]``,
+    """``value`` as type ``hint`` (bool, int, float, str, dict, ``X | Y | None``, ``tuple[X, ...]``,
     fixed tuples, a ``Config``); ``ConfigError`` naming ``key`` when it is not one."""
     if isinstance(value, str) and value == MISSING:
         raise ConfigError(key, value, f"must be given ({describe(hint)})")
@@ -168,13 +171,13 @@ def coerce(key: str, value: Any, hint: Any) -> Any:
     if origin in (typing.Union, types.UnionType):
         if value is None and type(None) in args:
             return None
-        (inner,) = [a for a in args if a is not type(None)]
-        try:
-            return coerce(key, value, inner)
-        except ConfigError as err:
-            if err.key != key:
-                raise
-            raise ConfigError(key, value, f"must be {describe(hint)}, not {_kind(value)}") from None
+        for inner in [a for a in args if a is not type(None)]:  # the first member the value is
+            try:
+                return coerce(key, value, inner)
+            except ConfigError as err:
+                if err.key != key:
+                    raise
+        raise ConfigError(key, value, f"must be {describe(hint)}, not {_kind(value)}")
     if isinstance(hint, type) and issubclass(hint, Config):
         if isinstance(value, hint):
             return value

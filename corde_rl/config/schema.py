@@ -462,7 +462,7 @@ class IncrementalConfig(Config):
 
     GROUP: ClassVar[str] = "incremental"
 
-    new_tasks: tuple[str, ...] = ()
+    new_tasks: tuple[str | int, ...] = ()  # names or indices (distill_incremental resolves indices to names)
     base_experts: int = 6
     new_experts: int = 2
     step_fraction: float = 0.3
@@ -474,7 +474,7 @@ class IncrementalConfig(Config):
 
     def check(self) -> None:
         need(self, "new_tasks", len(self.new_tasks) > 0 and len(set(self.new_tasks)) == len(self.new_tasks),
-             "must be a non-empty list of distinct task names (the tasks the new experts are for)")
+             "must be a non-empty list of distinct task names or indices (the tasks the new experts are for)")
         positive(self, "base_experts", "new_experts")
         need(self, "step_fraction", 0.0 < self.step_fraction <= 1.0, "must be a number in (0, 1] (of distill.steps)")
         need(self, "new_share", 0.0 < self.new_share <= 1.0, "must be a number in (0, 1] (1: no replay of old tasks)")

@@ -5,7 +5,8 @@ functions) of the root modules through the project's own packages (``corde_rl``,
 hashes the contents of every file reached. A package's ``__init__`` counts only when it is imported
 itself (``from corde_rl.diffusion import ...``), not as the parent of a submodule, so an artefact does
 not depend on every sibling a package re-exports. ``shallow`` roots count with their own text only
-(the builders, whose imports reach evaluation and reports).
+(the builders, whose imports reach evaluation and reports). ``NOT_RUN_BY`` names modules a root imports but
+never runs (the teacher's samplers): left out of that root's closure.
 """
 from __future__ import annotations
 
@@ -17,6 +18,11 @@ import importlib.util
 from pathlib import Path
 
 PROJECT_PACKAGES = ("corde_rl", "corde_envs")
+# modules a training root imports but never runs (sampling from the model it trains, for evaluation): their text
+# does not key what that training builds, so a sampler's change does not retrain every teacher. Keyed by the
+# root; tests/utils/test_cache.py trains a teacher with them disabled.
+NOT_RUN_BY = {"corde_rl.training.teacher": ("corde_rl.modules.inference", "corde_rl.diffusion.samplers",
+                                            "corde_rl.diffusion.plans")}
 VERSIONED = ("torch", "torchrl", "tensordict", "numpy", "mujoco")
 SIMULATORS = ("metaworld", "robosuite", "libero")  # versions recorded when the reached code imports them
 
@@ -60,8 +66,10 @@ def _imports(path: Path, module: str) -> tuple[set[str], set[str]]:
 
 @functools.lru_cache(maxsize=None)
 def closure(roots: tuple[str, ...]) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """(every project module the roots reach, sorted; the external packages they import, sorted)."""
-    seen, external, todo = set(), set(), list(roots)
+    """(every project module the roots reach, sorted; the external packages they import, sorted), leaving out
+    what ``NOT_RUN_BY`` says a root never runs."""
+    skipped = {name for root in roots for name in NOT_RUN_BY.get(root, ())}
+    seen, external, todo = set(), set(), [r for r in roots if r not in skipped]
     while todo:
         name = todo.pop()
         if name in seen:
@@ -72,7 +80,7 @@ def closure(roots: tuple[str, ...]) -> tuple[tuple[str, ...], tuple[str, ...]]:
         seen.add(name)
         project, ext = _imports(path, name)
         external |= ext
-        todo.extend(project - seen)
+        todo.extend(project - seen - skipped)
     return tuple(sorted(seen)), tuple(sorted(external))
 
 

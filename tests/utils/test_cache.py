@@ -219,3 +219,45 @@ def test_each_kinds_code_identity_covers_what_shapes_it_and_not_what_only_the_st
     assert not students & set(teacher) and students <= set(corde)
     assert {"corde_rl.nets.denoisers", "corde_rl.training.teacher", "corde_rl.objectives.diffusion"} <= set(teacher)
     assert "corde_rl.tasks.libero.demonstrator" in demos and not {"corde_rl.policies.diffusion"} & set(demos)
+
+
+def test_a_teachers_training_runs_none_of_the_modules_its_identity_leaves_out(monkeypatch):
+    """``NOT_RUN_BY``: the sampling modules a teacher's code imports (and what only they import) do not key its
+    artefact, so its training must not run a line of them: a sampler's change then leaves its weights alone."""
+    import sys
+
+    from corde_rl.builders import KIND_SOURCES
+    from corde_rl.data.replay import make_replay_buffer
+    from corde_rl.training.teacher import train_diffusion_policy
+    from corde_rl.utils import source_hash
+    from tests.training.runner import episodes, teacher_net
+
+    roots = tuple(sorted(KIND_SOURCES["teacher"]))
+    kept = set(source_hash.closure(roots)[0])
+    source_hash.closure.cache_clear()
+    monkeypatch.setattr(source_hash, "NOT_RUN_BY", {})
+    everything = set(source_hash.closure(roots)[0])
+    source_hash.closure.cache_clear()
+    left_out = {str(source_hash.module_file(m)) for m in everything - kept}
+    assert {str(source_hash.module_file("corde_rl.diffusion.samplers"))} <= left_out
+    data = episodes()
+    teacher = teacher_net()
+    teacher.set_normalizers(data["observation"], data["action"])
+    buffer = make_replay_buffer(data, n_obs_steps=2, horizon=8, batch_size=8)
+    ran = set()
+
+    def watch(frame, event, arg):
+        if event == "call" and frame.f_code.co_filename in left_out:
+            ran.add(f"{frame.f_code.co_filename}:{frame.f_code.co_name}")
+
+    def watched(fn):
+        sys.setprofile(watch)
+        try:
+            return fn()
+        finally:
+            sys.setprofile(None)
+
+    watched(lambda: train_diffusion_policy(teacher, buffer, steps=3, warmup=1, progress=False))
+    assert not ran, sorted(ran)
+    watched(lambda: teacher.sample_chunk(data["observation"][:2].reshape(1, 2, -1), nfe=2, sampler="ddim"))
+    assert ran  # the watch does see a sampler run

@@ -161,6 +161,21 @@ def test_scripted_pick_and_place_succeeds(scene):
     assert wins == 2
 
 
+def test_trimmed_observables_leave_the_simulation_bit_identical():
+    """A scene without the observables it never reads (``lean``, the default) steps as robosuite's full one
+    (both new: a soft reset keeps a trace of earlier episodes, at 1e-12)."""
+    scenes = [Scene(suite_tasks("libero_object")[0], entity_slots=ENTITY_SLOTS["libero_object"],
+                    joint_slots=JOINT_SLOTS["libero_object"], lean=lean) for lean in (False, True)]
+    episodes = []
+    for s in scenes:
+        s.reset_sampled(2000)
+        episodes.append(run_episode(s, np.random.default_rng(0), max_steps=60, cfg=DEMO_DEFAULTS))
+        s.close()
+    assert len(scenes[0].inner._observables) > len(scenes[1].inner._observables) == 4
+    for key in ("features", "action", "sim_state", "phase"):
+        np.testing.assert_array_equal(episodes[0][key], episodes[1][key], err_msg=key)
+
+
 def test_a_grasp_that_closes_on_nothing_opens_and_tries_again(scene):
     """Fingers that close on air (or lose the object as it lifts) send the pick back to its approach, the grasp chosen
     anew, at most MAX_REGRASPS times; then it goes on."""

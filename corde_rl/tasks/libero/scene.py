@@ -8,6 +8,7 @@ import io
 
 import numpy as np
 
+from corde_rl.tasks.libero.lean_step import READ_OBSERVABLES, trim_observables
 from corde_rl.tasks.libero.suites import TaskSpec, require_libero
 
 ROBOT_DIM = 9  # end-effector position (3), orientation quaternion xyzw (4), finger joints (2)
@@ -41,7 +42,8 @@ class Scene:
     sampler, ``step`` an OSC_POSE action (7 numbers in [-1, 1]), ``features`` the observation, ``success`` by
     LIBERO's own goal check; ``snapshot`` / ``restore`` move a row in and out."""
 
-    def __init__(self, spec: TaskSpec, *, entity_slots: int, joint_slots: int, neighbour_slots: int = 0):
+    def __init__(self, spec: TaskSpec, *, entity_slots: int, joint_slots: int, neighbour_slots: int = 0,
+                 lean: bool = True):
         import mujoco
 
         require_libero()
@@ -56,6 +58,7 @@ class Scene:
         self.model, self.data = self.inner.sim.model._model, self.inner.sim.data._data
         self.robot = self.inner.robots[0]
         self._mujoco = mujoco
+        self.lean = lean  # False: every observable robosuite builds (the test of trim_observables)
         self._spec_state = mujoco.mjtState.mjSTATE_INTEGRATION
         self._state_size = mujoco.mj_stateSize(self.model, self._spec_state)
         self.entities = list(dict.fromkeys(name for pred in spec.goal for name in pred[1:]))
@@ -181,6 +184,8 @@ class Scene:
                 "gripper_states": o["robot0_gripper_qpos"], "joint_states": o["robot0_joint_pos"]}
 
     def step(self, action: np.ndarray) -> None:
+        if self.lean and len(self.inner._observables) > len(READ_OBSERVABLES):
+            trim_observables(self.inner)
         self._obs, _, _, _ = self.env.step(np.asarray(action, dtype=np.float64))
 
     def success(self) -> bool:

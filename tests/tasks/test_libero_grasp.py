@@ -49,6 +49,25 @@ def test_a_wide_bowl_is_grasped_by_its_rim_away_from_a_neighbour():
         assert abs(np.sin(closing_angle(g, 0.0) - radial)) < 0.1  # closing across the wall of the rim
 
 
+def test_a_rim_spot_whose_descent_was_blocked_is_not_tried_again():
+    from corde_rl.tasks.libero.grasping import BLOCKED_RADIUS
+
+    angles = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    ring = np.concatenate([box([0.05 * np.cos(a), 0.05 * np.sin(a), 0.025], [0.004, 0.004, 0.025]) for a in angles])
+    first = choose_grasp(ring, np.zeros((0, 3)), centre=np.zeros(3), finger_axis=0.0, rng=np.random.default_rng(0))
+    assert first.rim
+    for s in range(20):
+        g = choose_grasp(ring, np.zeros((0, 3)), centre=np.zeros(3), finger_axis=0.0, rng=np.random.default_rng(s),
+                         blocked=[first.offset])
+        assert g.rim and np.linalg.norm(g.offset - first.offset) > BLOCKED_RADIUS
+    everywhere = [0.046 * np.array([np.cos(a), np.sin(a)]) for a in angles]  # every side blocked: one still comes
+    assert choose_grasp(ring, np.zeros((0, 3)), centre=np.zeros(3), finger_axis=0.0, rng=np.random.default_rng(0),
+                        blocked=everywhere).rim
+    narrow = box([0, 0, 0.01], [0.045, 0.02, 0.01])
+    assert not choose_grasp(narrow, np.zeros((0, 3)), centre=np.zeros(3), finger_axis=0.0,
+                            rng=np.random.default_rng(0)).rim
+
+
 def test_a_bottle_is_grasped_by_its_neck_within_the_palms_reach_of_its_top():
     """A thin top (a neck) is taken just below it: deeper, the palm would land on the top and slide off; a wide
     top of the same height is taken 5 cm down (the palm may rest on it)."""

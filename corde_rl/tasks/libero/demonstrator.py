@@ -23,6 +23,7 @@ from corde_rl.tasks.libero.grasping import choose_grasp, narrowest_width
 PICK_PLACE_STAGES = ("approach", "descend", "grasp", "lift", "carry", "lower", "release", "retreat")
 EMPTY_GAP = 0.004  # metres: fingers closed nearer than this hold nothing
 MAX_REGRASPS = 2
+HIGH_STALL = 0.02  # metres above its grip height at which a rim grasp's stopped descent counts as blocked
 CENTRE_STEPS = 10  # steps a retreat spends at most centring the open hand over what it let go
 RELEASE_GAP = 0.015  # the held object's bottom over the destination's top when it is let go (m)
 CARRY_GAP = 0.03  # the held object's bottom over the highest thing near its way when carried (m)
@@ -134,6 +135,7 @@ class PickPlace:
         self.wanted, self.top_z, self.grasp, self.held, self.release_z = None, None, None, None, None
         self.chosen_at, self.backing, self.entry = None, None, None
         self.gap_open, self.gap_held, self.last_gap, self.regrasps = scene.open_gap(), None, np.inf, 0
+        self.blocked = []  # rim spots (offsets from the object) whose descent a wall stopped
 
     def orientation(self, current_xyzw: np.ndarray) -> np.ndarray:
         """The gripper orientation this primitive holds, chosen from the object's shape and its neighbours at its
@@ -146,7 +148,7 @@ class PickPlace:
             self.top_z = points[:, 2].max() - centre[2]
             self.grasp = choose_grasp(points, self.scene.obstacle_points(self.obj), centre=centre + self.style.offset,
                                       finger_axis=finger_axis(self.down), rng=self.style.rng,
-                                      parts=self.scene.entity_parts(self.obj))
+                                      parts=self.scene.entity_parts(self.obj), blocked=self.blocked)
             jitter = self.style.yaw_jitter
             self.wanted = yawed(self.down, self.grasp.turn + float(self.style.rng.uniform(-jitter, jitter)))
         if self.backing is None:  # a large turn far out (after a drawer) twists a stretched arm: it waits
@@ -236,7 +238,10 @@ class PickPlace:
         self.last_eef = eef.copy()
         stalled = (name in ("descend", "lower") and self.in_stage > 5 or name == "carry" and self.in_stage > 10) and (
             moved < 5e-4)  # blocked by contact, or carrying at the edge of reach (lower from there)
-        if name in ("grasp", "lift") and (reached or name == "lift") and self.scene.finger_gap() < EMPTY_GAP and (
+        blocked = name == "descend" and stalled and self.grasp.rim and eef[2] - target[2] > HIGH_STALL
+        if blocked:  # a finger on a wall around the object, well above the rim: another side, without closing
+            self.blocked.append(self.grasp.offset)
+        if (blocked or name in ("grasp", "lift") and (reached or name == "lift") and self.scene.finger_gap() < EMPTY_GAP) and (
                 self.regrasps < MAX_REGRASPS):  # closed on nothing, or it slipped out: open, choose again, retry
             self.stage, self.timer, self.in_stage, self.wanted, self.backing = 0, 0, 0, None, None
             self.regrasps += 1

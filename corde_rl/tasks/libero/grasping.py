@@ -17,6 +17,7 @@ PALM_REACH = 0.03  # a grasp at most this far below a thin top (the palm sits 3.
 THIN_TOP = 0.025  # metres: a top narrower than this every way is a neck the palm cannot press on
 HANDLE_OUT, HANDLE_WIDTH = 1.4, 0.03  # a handle reaches this many times the body's radius out, this thin (m)
 MAX_TURN = 1.1  # radians of wrist turn a grasp keeps within where it can (the arm stalls near its joint limits)
+BLOCKED_RADIUS = 0.03  # metres about a rim spot whose descent was blocked within which no rim spot is tried again
 
 
 @dataclass(frozen=True)
@@ -24,6 +25,7 @@ class Grasp:
     turn: float          # yaw (radians) from the current finger axis
     offset: np.ndarray   # grasp point minus the object's position (x, y)
     height: float        # grip-site height minus the object's position
+    rim: bool = False    # by the rim of an object too wide to close across (a bowl, a plate)
 
 
 def narrowest_width(points: np.ndarray) -> float:
@@ -62,19 +64,23 @@ def handle_grasp(parts: list[np.ndarray], *, centre: np.ndarray, finger_axis: fl
 
 
 def choose_grasp(points: np.ndarray, obstacles: np.ndarray, *, centre: np.ndarray, finger_axis: float,
-                 rng: np.random.Generator, parts: list[np.ndarray] | None = None) -> Grasp:
+                 rng: np.random.Generator, parts: list[np.ndarray] | None = None,
+                 blocked: list[np.ndarray] = ()) -> Grasp:
     """A grasp of an object with hull corners ``points`` [n, 3] at ``centre`` among ``obstacles`` [m, 3] (the
     other objects' corners). An object the fingers close across is grasped at its centre, across a side it
     fits; a wider one (a bowl) by its rim, closing across the wall. Of the closing directions, those whose hand
     footprints keep clear of taller neighbours; narrow sides first; equally good ones drawn at random. With the
-    object's ``parts`` (per collision geom), a wide object with a handle is taken by it (``handle_grasp``)."""
+    object's ``parts`` (per collision geom), a wide object with a handle is taken by it (``handle_grasp``).
+    ``blocked``: offsets of rim spots whose descent stopped high (a finger on a wall); rim spots within
+    ``BLOCKED_RADIUS`` of one are left out while others remain."""
     angles = np.linspace(0.0, 2 * np.pi, 72, endpoint=False)
     along = np.stack([np.cos(angles), np.sin(angles)], 1)  # [K, 2] closing directions
     across = np.stack([-along[:, 1], along[:, 0]], 1)
     rel = points[:, :2] - centre[:2]
     widths = np.ptp(rel @ along.T, axis=0)
     top, bottom = points[:, 2].max(), points[:, 2].min()
-    if widths.min() <= GRASP_WIDTH:
+    rim = bool(widths.min() > GRASP_WIDTH)
+    if not rim:
         spots = np.zeros((len(angles), 2))
         depth = min(GRASP_DEPTH, 0.4 * (top - bottom))
         cap = rel[points[:, 2] > top - 0.01]
@@ -87,6 +93,9 @@ def choose_grasp(points: np.ndarray, obstacles: np.ndarray, *, centre: np.ndarra
             return handle
         spots = along * ((rel @ along.T).max(0) - RIM_INSET)[:, None]
         height, fits, widths = top - RIM_DEPTH, np.ones(len(angles), bool), np.zeros(len(angles))
+        if len(blocked):
+            free = np.linalg.norm(spots[:, None] - np.asarray(blocked)[None], axis=-1).min(1) > BLOCKED_RADIUS
+            fits = free if free.any() else fits
     clearance = np.full(len(angles), np.inf)
     for half_length, half_width, rise in HAND_FOOTPRINTS:
         high = obstacles[obstacles[:, 2] > height + rise, :2] - centre[:2]
@@ -103,4 +112,5 @@ def choose_grasp(points: np.ndarray, obstacles: np.ndarray, *, centre: np.ndarra
     if (best & (np.abs(turns) <= MAX_TURN)).any():  # of equally good grasps, those the wrist turns to easily
         best &= np.abs(turns) <= MAX_TURN
     k = int(rng.choice(np.flatnonzero(best)))
-    return Grasp(turn=float(turns[k]), offset=spots[k], height=float(height - centre[2]))
+    return Grasp(turn=float(turns[k]), offset=spots[k], height=float(height - centre[2]),
+                 rim=rim)

@@ -5,7 +5,9 @@
 # working tree stay as they were, and every clone of the branch brings the snapshot along. Locks and half-built
 # directories are left out. `restore` unpacks the newest snapshot reachable from BRANCH into cache/.
 #   bash scripts/cache_snapshot.sh save [BRANCH]      bash scripts/cache_snapshot.sh restore [BRANCH]
-# BRANCH defaults to the checked-out branch. Each snapshot stays in the history: save after long stages, not often.
+# BRANCH defaults to the checked-out branch. Each snapshot stays in the history: save after long stages, not often,
+# and leave out what is cheap to rebuild: SNAPSHOT_SKIP="demos" skips those kinds (cache/demos: a suite's scripted
+# demonstrations rebuild bit-identically in about 20 minutes). Checkpoints' previous copies (*.prev.pt) are skipped.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 op=${1:?usage: cache_snapshot.sh save|restore [BRANCH]} cache=${CACHE_DIR:-cache}
@@ -19,7 +21,9 @@ case "$op" in
     git config user.name >/dev/null || export GIT_AUTHOR_NAME=corde_rl GIT_COMMITTER_NAME=corde_rl \
       GIT_AUTHOR_EMAIL=corde_rl@localhost GIT_COMMITTER_EMAIL=corde_rl@localhost  # a machine without an identity
     index=$(mktemp -u)
-    GIT_INDEX_FILE=$index git --work-tree="$cache" add -A --force -- . ':!*.lock' ':!*.tmp-*' ':!*.old-*'
+    skip=(); for kind in ${SNAPSHOT_SKIP:-}; do skip+=(":!$kind/**"); done
+    GIT_INDEX_FILE=$index git --work-tree="$cache" add -A --force -- . ':!*.lock' ':!*.tmp-*' ':!*.old-*' \
+      ':!*.prev.pt' "${skip[@]}"
     tree=$(GIT_INDEX_FILE=$index git write-tree)
     rm -f "$index"
     snapshot=$(echo "$marker $(date -u +%FT%TZ)" | git commit-tree "$tree")

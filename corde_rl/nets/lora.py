@@ -10,7 +10,8 @@ layer runs in one of three ways, set by its ``routing`` state (see ``LoRAExperts
 
 ``single_expert`` (an int, set with a routed index whose rows all pick that expert) lets the
 layer skip the per-row gathers: one plain ``F.linear`` with ``W_z`` when merged, so top-1
-inference at batch 1 costs what the teacher's own layer does.
+inference at batch 1 costs what the teacher's own layer does. Rows on several experts, merged, are
+sorted by expert first (``groups``): one plain ``F.linear`` per expert on its slice, no gathered weights.
 """
 import math
 
@@ -21,13 +22,15 @@ from torch import nn
 
 class RoutingState:
     """Which experts the rows of the next pass use: ``index`` [N] (None: the ensemble), ``single``
-    (an int when every row uses that one expert). A plain object, so setting it costs nothing."""
+    (an int when every row uses that one expert), ``groups`` ((expert, start, end) slices when the rows are
+    sorted by expert, merged: ``LoRAExperts.trunk_routed``). A plain object, so setting it costs nothing."""
 
-    __slots__ = ("index", "single")
+    __slots__ = ("index", "single", "groups")
 
     def __init__(self):
         self.index: torch.Tensor | None = None
         self.single: int | None = None
+        self.groups: list[tuple[int, int, int]] | None = None
 
 
 class BatchedLoRALinear(nn.Module):
@@ -77,6 +80,9 @@ class BatchedLoRALinear(nn.Module):
             if self.merged_views:
                 return F.linear(x, self.merged_views[z], self.base.bias)
             return self.base(x) + self.scale * F.linear(F.linear(x, self.lora_a[z]), self.lora_b[z])
+        groups = self.routing.groups
+        if groups is not None:  # rows sorted by expert: one plain matmul per expert, on its contiguous slice
+            return torch.cat([F.linear(x[s:e], self.merged_views[z], self.base.bias) for z, s, e in groups])
         idx = self.routing.index
         lead = x.shape[:-1]
         if idx is None:

@@ -57,7 +57,7 @@ class LoRAExperts(nn.Module):
         elif expert_index is not None and expert_index.numel() > 0 and bool((expert_index == expert_index[0]).all()):
             single = int(expert_index[0])
         state = self.routing_state
-        state.index, state.single = expert_index, single
+        state.index, state.single, state.groups = expert_index, single, None
         try:
             yield
         finally:
@@ -92,6 +92,28 @@ class LoRAExperts(nn.Module):
             rep = lambda x: x  # noqa: E731
         else:
             rep = lambda x: x.unsqueeze(1).expand(b, top, *x.shape[1:]).reshape(b * top, *x.shape[1:])  # noqa: E731
-        with self.routing(expert_index.reshape(-1)):
-            out = self.trunk(rep(noisy_action), rep(observation), rep(timestep))
+        out = self.trunk_routed(rep(noisy_action), rep(observation), rep(timestep), expert_index.reshape(-1))
         return out.reshape(b, top, *out.shape[1:])
+
+    def trunk_routed(self, noisy_action: torch.Tensor, observation: torch.Tensor, timestep: torch.Tensor,
+                     expert_index: torch.Tensor) -> torch.Tensor:
+        """The trunk with row n on expert ``expert_index[n]`` ([N]). Merged, with several experts among the rows,
+        the rows run sorted by expert, each layer one matmul per expert's slice (gathering a weight matrix per
+        row cost 1.7x a teacher call at batch 64), and come back in their order."""
+        index = expert_index.reshape(-1)
+        if index.numel() <= 1 or not self.lora_layers[0].merged or bool((index == index[0]).all()):
+            with self.routing(index):
+                return self.trunk(noisy_action, observation, timestep)
+        order = torch.argsort(index, stable=True)
+        groups, start = [], 0
+        for z, count in enumerate(torch.bincount(index, minlength=self.n_experts).tolist()):
+            if count:
+                groups.append((z, start, start + count))
+                start += count
+        state = self.routing_state
+        state.index, state.single, state.groups = index[order], None, groups
+        try:
+            out = self.trunk(noisy_action[order], observation[order], timestep[order])
+        finally:
+            state.index, state.single, state.groups = None, None, None
+        return torch.empty_like(out).index_copy_(0, order, out)

@@ -73,8 +73,7 @@ class OneCallPlanner(TensorDictModuleBase):
         x = noise if x_init is None else torch.add(spread * noise, x_init, alpha=signal)
         t = torch.full((x.shape[0],), step, device=x.device, dtype=torch.long)
         experts = self.policy.experts
-        with experts.routing(index):
-            out = experts.trunk(x, obs_norm, t)
+        out = experts.trunk_routed(x, obs_norm, t, index)
         if teacher.prediction_type == "epsilon":  # the schedule's split_prediction, on the level's scalars
             x0 = torch.add(x, out, alpha=-spread).div_(signal)
         else:

@@ -51,8 +51,15 @@ def test_routed_and_merged_paths_equal_the_ensemble():
     assert torch.allclose(routed, full[torch.arange(6)[:, None], idx], atol=1e-5)
     experts.merge()
     merged = experts.forward_routed(x, o, t, idx[:, :1])
-    experts.unmerge()
     assert torch.allclose(merged[:, 0], full[torch.arange(6), idx[:, 0]], atol=1e-5)
+    seen = []  # merged rows on several experts run sorted by expert: one slice per expert, in each layer
+    hook = experts.lora_layers[0].register_forward_pre_hook(lambda m, a: seen.append((m.routing.groups, a[0].shape[0])))
+    merged_top2 = experts.forward_routed(x, o, t, idx)
+    hook.remove()
+    experts.unmerge()
+    assert seen == [([(0, 0, 3), (1, 3, 6), (2, 6, 10), (3, 10, 12)], 12)]
+    assert experts.routing_state.groups is None  # reset after the pass
+    assert torch.allclose(merged_top2, full[torch.arange(6)[:, None], idx], atol=1e-5)
 
 
 @pytest.mark.parametrize("merged", [False, True])

@@ -2,6 +2,9 @@
 task's placement sampler draws (as demonstrations do), each with its own manner.
 
     python scripts/libero_demos.py libero_object --episodes 4
+    python scripts/libero_demos.py libero_goal --tasks 3 --episodes 4 --horizon 600 --stages
+
+``--stages`` prints each episode's steps per stage (where the time goes); ``--horizon`` overrides the suite's.
 """
 import argparse
 import time
@@ -21,7 +24,10 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=4)
     parser.add_argument("--tasks", type=int, nargs="*", help="task indices (default: all ten)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--horizon", type=int, help="steps per episode (default: the suite's horizon)")
+    parser.add_argument("--stages", action="store_true", help="print each episode's steps per stage")
     args = parser.parse_args()
+    horizon = args.horizon or HORIZONS[args.suite]
     total, start = [], time.perf_counter()
     for spec in suite_tasks(args.suite):
         if args.tasks and spec.index not in args.tasks:
@@ -32,7 +38,7 @@ def main() -> None:
             scene.reset_sampled(start_seed(args.seed, spec.index, k))
             rng = np.random.default_rng([args.seed, spec.index, k])
             try:
-                episode = run_episode(scene, rng, max_steps=HORIZONS[args.suite], cfg=DEMO_DEFAULTS)
+                episode = run_episode(scene, rng, max_steps=horizon, cfg=DEMO_DEFAULTS)
             except NoDemonstrator as err:
                 print(f"{args.suite} task {spec.index} {spec.name}: no demonstrator ({err})", flush=True)
                 break
@@ -40,6 +46,10 @@ def main() -> None:
             lengths.append(episode["steps"])
             if not episode["success"]:
                 stuck.append(episode["stage_names"][int(episode["phase"][-1])])
+            if args.stages:
+                stages, counts = np.unique(episode["phase"], return_counts=True)
+                print(f"  episode {k} ({'success' if episode['success'] else 'failure'}, {episode['steps']} steps): "
+                      + ", ".join(f"{episode['stage_names'][s]} {c}" for s, c in zip(stages, counts)), flush=True)
         scene.close()
         total.append(wins / args.episodes)
         if not lengths:

@@ -25,7 +25,7 @@ def main(cfg: DictConfig) -> dict:
     shutil.copy2(b.vdd_path, run_dir / "vdd.pt")
 
     with torch.no_grad():
-        routing = vdd_diagnostics(vdd_pipeline(teacher, policy)(b.replay_buffer().sample(4096).to(device)))
+        routing = vdd_diagnostics(vdd_pipeline(teacher, policy)(b.replay_buffer().sample(int(cfg.diagnostic_windows)).to(device)))
     summary, per_seed, results = b.evaluate(policy)  # distill_vdd.yaml: one call per plan, no warm start
     save_rollout_artefacts(b.task, results[0], run_dir=run_dir,
                            title=f"VDD: success {per_seed[0]['success_rate']:.2f}",

@@ -76,10 +76,12 @@ class RunConfig(Config):
     checkpoint_every: int = 500  # training steps between checkpoints (0: none)
     reuse_stale: bool = False  # reuse a cached artefact built by other code (flagged in every report)
     retrain: tuple[str, ...] = ()  # artefact kinds to build anew even when cached: [teacher, corde], or [all]
+    diagnostic_windows: int = 4096  # training windows the distilling recipes' routing diagnostics are computed on
 
     def check(self) -> None:
         at_least(self, "seed", low=0)
         at_least(self, "checkpoint_every", low=0)
+        at_least(self, "diagnostic_windows", low=1)
         need(self, "retrain", set(self.retrain) <= set(ARTEFACT_KINDS) | {"all"},
              f"must list artefact kinds to rebuild, from {list(ARTEFACT_KINDS)} (or [all]), e.g. retrain=[teacher]")
         need(self, "device", is_device(self.device), "must be auto or a torch device (cpu, cuda, cuda:1, mps, ...)")

@@ -19,6 +19,7 @@ resume: false         # true: a killed build continues from its last training ch
 checkpoint_every: 500 # training steps between checkpoints in cache/<kind>/<fingerprint>.resume (0: none)
 reuse_stale: false    # true: reuse an artefact built by other code (same config), flagged in every report
 retrain: []           # artefact kinds built anew even when cached, e.g. [teacher, corde] (demos, concepts, vdd; [all])
+diagnostic_windows: 4096  # training windows the routing diagnostics (H_route, H_post, PPL, P_CE information) use
 
 eval:
   nfe: 1              # one network call per plan

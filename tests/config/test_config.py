@@ -103,8 +103,13 @@ def test_dataclass_defaults_are_the_yaml_defaults(make, group, recipe, optional)
 
 
 def test_top_level_defaults_are_the_yaml_defaults(make):
-    cfg = make("train_teacher")
-    assert dataclasses.asdict(schema.RunConfig()) == {f.name: cfg[f.name] for f in dataclasses.fields(schema.RunConfig)}
+    defaults = dataclasses.asdict(schema.RunConfig())
+    for recipe in ("train_teacher", "distill_corde", "distill_vdd"):
+        cfg = make(recipe)
+        given = {name: cfg[name] for name in defaults if name in cfg}
+        assert given == {name: defaults[name] for name in given}, recipe
+    assert set(defaults) - set(make("train_teacher")) == {"diagnostic_windows"}  # the distilling recipes' own
+    assert "diagnostic_windows" in make("distill_corde") and "diagnostic_windows" in make("distill_vdd")
 
 
 @pytest.mark.parametrize("kind", choices("model"))

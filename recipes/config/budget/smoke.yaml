@@ -19,3 +19,4 @@ distill:
 vdd:
   steps: 10
   batch_size: 16
+diagnostic_windows: 256  # the routing diagnostics' windows (4096 cost MT10's smoke run 3 minutes)

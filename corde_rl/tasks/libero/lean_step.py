@@ -1,10 +1,10 @@
 """robosuite's step without the observables nothing reads, bit-identical in what it simulates.
 
-Each of a control step's 25 simulator substeps updates every observable of the env (37 on a LIBERO-Object scene,
-most of them objects' poses relative to the hand), and a ``Scene`` reads 4 robot keys. ``trim_observables``
+Each of a control step's 25 simulator substeps updates every observable of the env (most of them objects' poses
+relative to the hand), and a ``Scene`` reads 4 robot keys. ``trim_observables``
 drops the rest. A test runs the demonstrator with and without it and compares every state and action exactly.
 (The controller's own ``sim.forward()`` after the step loop's is not redundant, though it looks so: it moves the
-constraint solver's warm start; dropping it changed the states by about 1e-5 within an episode, so it stays.)
+constraint solver's warm start; dropping it changed the states within an episode, so it stays.)
 """
 from __future__ import annotations
 

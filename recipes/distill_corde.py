@@ -126,6 +126,11 @@ def main(cfg: DictConfig) -> dict:
         for name, value in summary["success_rate_per_task"].items():
             print(f"{name:26s}{teacher_summary.get('success_rate_per_task', {}).get(name, float('nan')):>9.3f}"
                   f"{value:>{width}.3f}")
+    for name, m in (("teacher", teacher_summary), (method, summary)):
+        if m.get("env_steps_per_s"):
+            print(f"evaluation of {name}: {m['eval_seconds'] / 60:.1f} min a seed ({m['n_episodes']} episodes, "
+                  f"{m['eval_workers']} worker(s)), {m['env_steps_per_s']:.0f} env-steps/s, policy share "
+                  f"{m['policy_share']:.2f}")
     print(f"run directory: {run_dir}")
     return metrics
 

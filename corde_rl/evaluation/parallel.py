@@ -16,6 +16,7 @@ from torchrl.envs import TransformedEnv
 
 from corde_rl.envs.transforms import FirstEpisodeDone, policy_env
 from corde_rl.evaluation.actors import make_eval_actor
+from corde_rl.evaluation.clock import PolicyClock
 from corde_rl.evaluation.rollouts import RolloutResult, collect_first_episodes, collector_steps, with_primer
 
 
@@ -29,8 +30,8 @@ def split(n_episodes: int, workers: int) -> list[int]:
 
 
 def block_actor(policy, sampling: dict, seed: int):
-    """A worker's actor (built in the worker process), seeded like its block."""
-    return make_eval_actor(policy, seed=seed, **sampling)
+    """A worker's actor (built in the worker process), seeded like its block, its calls timed (``PolicyClock``)."""
+    return PolicyClock(make_eval_actor(policy, seed=seed, **sampling))
 
 
 def block_env(task, policy, *, sampling: dict, n_envs: int, seed: int, device: str, first_row: int = 0):
@@ -88,4 +89,4 @@ def evaluate_in_workers(policy, task, *, n_episodes: int, seeds: list[int], devi
         collector = MultiSyncCollector(envs, policy_factory=actors, cat_results=0, trust_policy=True, device=device,
                                        num_sub_threads=1, **frames)
     return collect_first_episodes(collector, n_episodes, max_steps=task.max_steps, failure_keys=task.failure_keys,
-                                  group_key=task.group_key)
+                                  group_key=task.group_key, processes=len(seeds))

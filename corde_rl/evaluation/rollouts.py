@@ -14,6 +14,7 @@ from torchrl.collectors import Collector
 from torchrl.envs import TransformedEnv
 
 from corde_rl.envs.transforms import FirstEpisodeDone
+from corde_rl.evaluation.clock import POLICY_SECONDS, clocked
 from corde_rl.metrics.entropy import mode_histogram, task_entropy
 
 
@@ -29,6 +30,9 @@ class RolloutResult:
     failures: dict = field(default_factory=dict)  # key -> [E] bool at the first episode's end
     clipped_actions: int = 0
     groups: np.ndarray | None = None  # [E] int: each env's sub-task (envs that write the task's group key)
+    env_steps: int = 0  # env steps the collection ran (every row, every step collected, past the first episode too)
+    policy_seconds: float = 0.0  # the policy's own wall time over them, summed over the processes that ran it
+    processes: int = 1  # processes that ran the policy and the simulator side by side
 
     @classmethod
     def concat(cls, results: list["RolloutResult"]) -> "RolloutResult":
@@ -41,18 +45,30 @@ class RolloutResult:
                    observations=[o for r in results for o in r.observations],
                    replans=[p for r in results for p in r.replans], seconds=sum(r.seconds for r in results),
                    modes=cat("modes"), groups=cat("groups"), clipped_actions=sum(r.clipped_actions for r in results),
+                   env_steps=sum(r.env_steps for r in results), policy_seconds=sum(r.policy_seconds for r in results),
+                   processes=results[0].processes,
                    failures={k: np.concatenate([r.failures[k] for r in results]) for k in results[0].failures})
 
     def states(self, episode: int) -> np.ndarray:
         """[T_e + 1, O]: the latest observation at every step of ``episode``, then its final one."""
         return np.concatenate([self.observations[episode][:, -1], self.final_observations[episode][None]])
 
+    def throughput(self) -> dict:
+        """``env_steps_per_s`` over the collection's wall time and ``policy_share``: the policy's part of the
+        processes' time (its wall time over ``processes`` x the collection's), the rest being the simulator and
+        the loop; none where nothing was timed."""
+        if not (self.env_steps and self.seconds > 0):
+            return {}
+        return {"env_steps": int(self.env_steps), "env_steps_per_s": self.env_steps / self.seconds,
+                "policy_seconds": float(self.policy_seconds), "eval_processes": int(self.processes),
+                "policy_share": self.policy_seconds / (self.processes * self.seconds)}
+
     def metrics(self, n_modes: int | None = None, group_names: list[str] | None = None) -> dict:
         """Success, lengths, failure rates, task entropy (with ``n_modes``); with ``group_names`` and
         ``groups`` also ``success_rate_per_task`` and ``success_rate`` as their macro mean."""
         out = {"success_rate": float(self.success.mean()), "n_episodes": int(len(self.success)),
                "mean_episode_length": float(self.lengths.mean()), "clipped_actions": int(self.clipped_actions),
-               "eval_seconds": self.seconds}
+               "eval_seconds": self.seconds} | self.throughput()
         out |= {f"{key}_rate": float(flag.mean()) for key, flag in self.failures.items()}
         if n_modes is not None and self.modes is not None:
             ok = self.modes[self.success]
@@ -122,6 +138,7 @@ def evaluate(actor, env, *, max_steps: int, seed: int | None = None, success_key
         raise ValueError(f"evaluate needs a batched env with batch_size [N], got {list(env.batch_size)}")
     if max_steps < 1:
         raise ValueError(f"max_steps must be >= 1, got {max_steps}")
+    actor = clocked(actor, device)
     env = with_primer(env, actor)
     if skip_finished:
         env = TransformedEnv(env, FirstEpisodeDone(), auto_unwrap=False)
@@ -142,14 +159,18 @@ def collector_steps(steps_per_batch: int, max_steps: int) -> int:
 
 
 def collect_first_episodes(collector, n: int, *, max_steps: int, success_key="success", failure_keys=(),
-                           group_key=None) -> RolloutResult:
+                           group_key=None, processes: int = 1) -> RolloutResult:
     """Iterates a collector over [n, T] batches until every env's first episode has ended (or ``max_steps``),
-    then scores them (``result.seconds``: the collection's wall time)."""
+    then scores them (``result.seconds``: the collection's wall time; ``env_steps`` and ``policy_seconds``
+    from the ``PolicyClock`` entries of ``processes`` processes)."""
     start = time.perf_counter()
-    batches, ended = [], torch.zeros(n, dtype=torch.bool)
+    batches, ended, steps, policy_seconds = [], torch.zeros(n, dtype=torch.bool), 0, 0.0
     try:
         for batch in collector:
             batches.append(batch)
+            steps += batch.numel()
+            if POLICY_SECONDS in batch.keys():
+                policy_seconds += float(batch.get(POLICY_SECONDS).double().sum())
             ended |= batch.get(("next", "done")).reshape(n, -1).any(1).cpu()
             if bool(ended.all()) or sum(b.shape[1] for b in batches) >= max_steps:
                 break
@@ -158,7 +179,8 @@ def collect_first_episodes(collector, n: int, *, max_steps: int, success_key="su
         collector.shutdown()
     batch = torch.cat(batches, dim=1)[:, :max_steps]
     result = score_first_episodes(batch, success_key, failure_keys, group_key)
-    result.seconds = seconds
+    result.seconds, result.env_steps, result.policy_seconds = seconds, steps, policy_seconds
+    result.processes = processes
     return result
 
 

@@ -6,43 +6,11 @@ One control step is one step of the batched env (all N envs act once).
 """
 import time
 
-import torch
-from tensordict.nn import TensorDictModuleBase
-
+from corde_rl.evaluation.clock import PolicyClock
 from corde_rl.evaluation.rollouts import RolloutResult, evaluate
 
 
-def _sync(device) -> None:
-    if device is not None and torch.device(device).type == "cuda":
-        torch.cuda.synchronize(device)
-
-
-class TimedActor(TensorDictModuleBase):
-    """``actor`` with the wall time of its calls added up (``seconds``, ``calls``)."""
-
-    def __init__(self, actor, device=None):
-        super().__init__()
-        self.actor, self.device = actor, device
-        self.in_keys, self.out_keys = list(actor.in_keys), list(actor.out_keys)
-        self.reset()
-
-    def reset(self) -> None:
-        self.seconds, self.calls = 0.0, 0
-
-    def manual_seed(self, seed) -> None:
-        self.actor.manual_seed(seed)
-
-    def primer(self, device=None):
-        return self.actor.primer(device=device)
-
-    def forward(self, td):
-        _sync(self.device)
-        start = time.perf_counter()
-        out = self.actor(td)
-        _sync(self.device)
-        self.seconds += time.perf_counter() - start
-        self.calls += 1
-        return out
+TimedActor = PolicyClock  # the actor with its calls' wall time added up (``seconds``, ``calls``)
 
 
 class _TimedStep:

@@ -18,8 +18,10 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from corde_rl.benchmark.cells import make_cells, read_cell, recipe_code_key, run_missing, without_nulls
+from corde_rl.benchmark.libero_report import SUITES as LIBERO_SUITES
+from corde_rl.benchmark.libero_report import libero_section, load_suite_records, save_suite_record, suite_record
 from corde_rl.benchmark.multitask_report import multitask_section
-from corde_rl.benchmark.report import step_cost_names, write_report, write_section
+from corde_rl.benchmark.report import code_note, step_cost_names, write_report, write_section
 from corde_rl.builders import Builder, make_task, start_run
 from corde_rl.evaluation.seeds import SAMPLING_KEYS, actor_and_env, evaluate_over_seeds, fresh_plan_nfe
 from corde_rl.evaluation.timing import timed_evaluate
@@ -90,6 +92,10 @@ def table_part(cfg: DictConfig, device) -> dict:
                                  analysis=analysis)
         report = write_section(Path(t.report), task.name, text)
         print(text.split("## Analysis")[0])
+        if task.name in LIBERO_SUITES:  # the four suites side by side, from the records of those that ran
+            records = Path(cfg.cache_dir) / "benchmark" / "libero_suites"
+            save_suite_record(records, task.name, suite_record(results, code_note(results)))
+            write_section(Path(t.report), "libero", libero_section(load_suite_records(records), n_seeds=len(t.seeds)))
     print(f"{len(results)}/{len(cells)} cells finished; report: {report}")
     return {"part": "table", "finished": len(results), "cells": len(cells), "report": str(report)}
 

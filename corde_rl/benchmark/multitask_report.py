@@ -17,6 +17,13 @@ ROUTES = {"base": "CoRDE on the old tasks (base, K experts)", "incremental": "+ 
           "retrain_all": "retrain all: K + K' experts on every task"}
 
 
+def protocol(task) -> tuple[str, str]:
+    """(the starts a suite's evaluation runs from, whose success check it uses), for the section's text."""
+    if task.name.startswith("libero"):
+        return "LIBERO's 50 fixed initial states per task", "LIBERO's own check (the BDDL goal predicates)"
+    return "held-out goal variations", "Meta-World's own check"
+
+
 def per_task_stat(rows: list[dict], name: str):
     return mean_std([{"v": r["success_rate_per_task"][name]} for r in rows if name in r.get("success_rate_per_task", {})],
                     "v")
@@ -78,10 +85,10 @@ def multitask_section(task, results: dict, *, seeds, figures: Path, command: str
     lines = [f"# {task.title}", "",
              f"Written by `{command}` on {datetime.date.today().isoformat()} from the benchmark's finished cells (one "
              f"method at one seed each: distillation seed and evaluation seed, {'/'.join(map(str, episodes)) or '?'} "
-             f"rollouts = {len(tasks)} tasks in turn over held-out goal variations; one teacher and one concept encoder, "
+             f"rollouts = {len(tasks)} tasks in turn over {protocol(task)[0]}; one teacher and one concept encoder, "
              "seed 0; identical demos and step budgets; the distilled methods share the teacher's trunk, K and LoRA "
              "settings: VDD's Gaussian components are LoRA experts on the trunk, each mean an expert's one-call plan, "
-             "its gate CoRDE's router network). Success is Meta-World's own check; "
+             f"its gate CoRDE's router network). Success is {protocol(task)[1]}; "
              "the macro mean weighs every task alike.", "", *code_note(results),
              "| task | " + " | ".join(label(m) for m in names) + " |", "|---|" + "---|" * len(names)]
     for t in tasks:

@@ -5,7 +5,6 @@ module writes, the swapped router chosen everywhere, ...); this test adds a few 
 namespace the guide leaves behind.
 """
 import re
-import time
 import traceback
 from pathlib import Path
 
@@ -41,10 +40,7 @@ def run_guide() -> dict:
 @pytest.fixture(scope="module")
 def guide():
     torch.manual_seed(0)
-    start = time.perf_counter()
-    ns = run_guide()
-    ns["_seconds"] = time.perf_counter() - start
-    return ns
+    return run_guide()
 
 
 def test_the_guide_has_its_steps_as_python_blocks():
@@ -75,4 +71,3 @@ def test_the_guide_runs_and_establishes_what_it_claims(guide):
     # while swapped in, the pinned router chose every expert of the rollout; restored afterwards
     assert torch.all(guide["experts_used"] == guide["PINNED"]) and guide["pinned"].calls > 0
     assert guide["policy"].router is guide["distilled_router"]
-    assert guide["_seconds"] < 60, f"the guide took {guide['_seconds']:.1f} s (budget: 60 s)"

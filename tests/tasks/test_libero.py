@@ -371,3 +371,23 @@ def test_a_knob_is_turned_first_and_objects_sharing_a_region_are_placed_side_by_
     frame = np.array(scene.inner.sim.data.get_site_xmat(first[1])).reshape(3, 3)
     assert np.all(np.abs(frame.T @ first[2])[:2] < size)
     scene.close()
+
+
+@pytest.mark.xfail(strict=True, reason="known: robosuite's Panda gripper keeps its smoothed command (current_action) "
+                   "across a soft reset; a fix changes every suite's demonstrations (docs/libero.md)")
+def test_a_start_does_not_depend_on_the_episode_before_it(scene):
+    """The same sampled start, once after a fresh reset and once after an episode that closed the hand, gives the
+    same state and the same next steps (to 1e-9: with the gripper's command reset, what differs is of order 1e-14;
+    without, the fingers differ by centimetres)."""
+    def start_and_steps():
+        scene.reset_sampled(7)
+        states = [scene.flat_state().copy()]
+        for _ in range(5):
+            scene.step(np.r_[np.zeros(6), -1.0])
+            states.append(scene.flat_state().copy())
+        return np.stack(states)
+
+    fresh = start_and_steps()
+    for _ in range(10):
+        scene.step(np.r_[np.zeros(6), 1.0])  # the hand closes
+    np.testing.assert_allclose(start_and_steps(), fresh, rtol=0, atol=1e-9)

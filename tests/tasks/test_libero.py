@@ -377,8 +377,8 @@ def test_a_knob_is_turned_first_and_objects_sharing_a_region_are_placed_side_by_
                    "across a soft reset; a fix changes every suite's demonstrations (docs/libero.md)")
 def test_a_start_does_not_depend_on_the_episode_before_it(scene):
     """The same sampled start, once after a fresh reset and once after an episode that closed the hand, gives the
-    same state and the same next steps (to 1e-9: with the gripper's command reset, what differs is of order 1e-14;
-    without, the fingers differ by centimetres)."""
+    same state and the same next steps (to 1e-9: with the gripper's command reset first, only rounding-level
+    differences remain)."""
     def start_and_steps():
         scene.reset_sampled(7)
         states = [scene.flat_state().copy()]

@@ -4,7 +4,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 set +e
-${PYTHON:-python3} -m pytest -q tests "$@"
+${PYTHON:-python3} -m pytest -q --durations=15 tests "$@"
 rc=$?
 set -e
 if [ "$rc" -eq 5 ]; then

@@ -391,3 +391,30 @@ def test_a_start_does_not_depend_on_the_episode_before_it(scene):
     for _ in range(10):
         scene.step(np.r_[np.zeros(6), 1.0])  # the hand closes
     np.testing.assert_allclose(start_and_steps(), fresh, rtol=0, atol=1e-9)
+
+
+def test_a_hinged_door_is_pushed_shut_along_its_arc():
+    """LIBERO-10's microwave starts open; the closing push leaves its joint where LIBERO's own predicate calls it
+    closed, from two sampled starts (the door alone: the mug's placement has no primitive)."""
+    from corde_rl.tasks.libero.hinged import HingedDoor
+
+    spec = suite_tasks("libero_10")[9]
+    scene = Scene(spec, entity_slots=ENTITY_SLOTS["libero_10"], joint_slots=JOINT_SLOTS["libero_10"])
+    microwave = scene.inner.get_object("microwave_1")
+    for attempt in (0, 1):
+        scene.reset_sampled(start_seed(0, 9, attempt))
+        style = Style.draw(np.random.default_rng(attempt), DEMO_DEFAULTS)
+        door = HingedDoor(scene, "microwave_1", style=style, down=scene.robot_state()[3:7].copy())
+        assert microwave.is_open(door.value()) and not microwave.is_close(door.value())
+        for _ in range(200):
+            if door.done():
+                break
+            state = scene.robot_state()
+            action = np.zeros(7)
+            action[3:6] = hold_orientation(state[3:7], door.orientation(state[3:7]))
+            action[:3], action[6] = door.act(state[:3])
+            scene.step(action)
+        assert door.done() and microwave.is_close(door.value())
+    with pytest.raises(ValueError, match="closing only"):
+        HingedDoor(scene, "microwave_1", style=style, down=scene.robot_state()[3:7], predicate="open")
+    scene.close()

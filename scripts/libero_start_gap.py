@@ -33,9 +33,9 @@ def main() -> None:
     args = parser.parse_args()
     if not args.demos.is_dir():
         raise SystemExit(f"no demos data folder at {args.demos}")
-    task = get_task(args.suite)
     if not args.suite.startswith("libero"):
         raise SystemExit(f"'{args.suite}' is not a LIBERO suite")
+    task = get_task(args.suite)
     demos = first_observations(args.demos)
     with torch.no_grad():
         starts = task.make_env(num_envs=args.rows, split="eval", seed=0).reset()["observation"].numpy()

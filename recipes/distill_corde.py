@@ -129,7 +129,8 @@ def main(cfg: DictConfig) -> dict:
     for name, m in (("teacher", teacher_summary), (method, summary)):
         if m.get("env_steps_per_s"):
             print(f"evaluation of {name}: {m['eval_seconds'] / 60:.1f} min a seed ({m['n_episodes']} episodes, "
-                  f"{m['eval_workers']} worker(s)), {m['env_steps_per_s']:.0f} env-steps/s, policy share "
+                  f"{m['eval_workers']} worker(s)), {m['env_steps_per_s']:.0f} env-steps/s ("
+                  f"{m.get('episode_steps_per_s', float('nan')):.0f} in scored episodes), policy share "
                   f"{m['policy_share']:.2f}")
     print(f"run directory: {run_dir}")
     return metrics

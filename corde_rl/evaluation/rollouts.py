@@ -54,12 +54,15 @@ class RolloutResult:
         return np.concatenate([self.observations[episode][:, -1], self.final_observations[episode][None]])
 
     def throughput(self) -> dict:
-        """``env_steps_per_s`` over the collection's wall time and ``policy_share``: the policy's part of the
-        processes' time (its wall time over ``processes`` x the collection's), the rest being the simulator and
-        the loop; none where nothing was timed."""
+        """``env_steps_per_s`` over the collection's wall time (every collected step, an env's later episodes
+        and held rows too), ``episode_steps_per_s`` (the scored first episodes' steps only) and ``policy_share``:
+        the policy's part of the processes' time (its wall time over ``processes`` x the collection's), the rest
+        being the simulator and the loop; none where nothing was timed."""
         if not (self.env_steps and self.seconds > 0):
             return {}
+        episode_steps = int(np.asarray(self.lengths).sum())
         return {"env_steps": int(self.env_steps), "env_steps_per_s": self.env_steps / self.seconds,
+                "episode_steps": episode_steps, "episode_steps_per_s": episode_steps / self.seconds,
                 "policy_seconds": float(self.policy_seconds), "eval_processes": int(self.processes),
                 "policy_share": self.policy_seconds / (self.processes * self.seconds)}
 

@@ -82,7 +82,7 @@ def evaluate_over_seeds(policy, task, *, seeds, n_episodes: int, device="cpu", p
         results.append(res)
     n_action_steps = int(sampling.get("n_action_steps") or policy.n_action_steps)
     summary = summarise(per_seed, ("success_rate", "task_entropy", "mean_episode_length", "eval_seconds",
-                                   "env_steps_per_s", "policy_share") + tuple(f"{k}_rate" for k in task.failure_keys))
+                                   "env_steps_per_s", "episode_steps_per_s", "policy_share") + tuple(f"{k}_rate" for k in task.failure_keys))
     if task.groups is not None:
         summary |= summarise_per_task(per_seed, task.groups)
     summary |= {"nfe": nfe, "warm_nfe": sampling.get("nfe"), "sampler": sampling.get("sampler", "ancestral"), "warm_start": sampling.get("warm_start"),

@@ -118,6 +118,63 @@ def test_rows_sharing_a_simulator_step_as_if_alone(env):
     assert np.abs(together[:, 0] - together[:, 1]).max() > 1e-2  # two different episodes
 
 
+def test_an_evaluation_row_plays_one_episode_and_is_not_simulated_after_it(env):
+    """Eval split: once a row's episode has ended, a partial reset leaves it as it ended and its scene is not
+    stepped for it again; a full reset starts every row anew. The demos split resets such a row as usual."""
+    env.set_seed(0)
+    td = env.reset()
+    for _ in range(5):
+        td = env.step(td.set("action", torch.zeros(12, 7)))["next"]
+    assert td["done"].all()
+    ended = {row: env.rows[row] for row in range(12)}
+    mask = torch.zeros(12, 1, dtype=torch.bool)
+    mask[:3] = True
+    after = env.reset(td.clone().set("_reset", mask))
+    assert env.held[:3].all() and not env.held[3:].any() and (env.steps[:3] == 5).all()
+    stepped = []
+    for scene in env.scenes.values():
+        original = scene.step
+        scene.step = lambda action, _s=scene, _f=original: (stepped.append(_s.spec.index), _f(action))[1]
+    try:
+        out = env.step(after.set("action", torch.ones(12, 7)))["next"]
+    finally:
+        for scene in env.scenes.values():
+            del scene.step
+    assert stepped == [] and all(env.rows[r] is ended[r] for r in range(3))
+    assert not out["done"][:3].any()
+    env.reset()
+    assert not env.held.any() and (env.steps == 0).all()
+    demos = get_task("libero_object", max_steps=2).make_env(1, seed=0, split="demos")
+    td = demos.reset()
+    for _ in range(2):
+        td = demos.step(td.set("action", torch.zeros(1, 7)))["next"]
+    demos.reset(td.clone().set("_reset", torch.ones(1, 1, dtype=torch.bool)))
+    assert not demos.held.any() and demos.steps[0] == 0 and demos.episodes[0] == 2
+    demos.close()
+
+
+def test_a_sampled_start_holds_the_robot_as_liberos_recorded_starts_do(scene):
+    """Fingers at the gripper's reset opening (LIBERO's starts: 0.0208 m each), no joint velocity, the
+    gripper's command at zero, and the arm's joints spread around robosuite's reset pose as LIBERO's recorded
+    starts spread (0.018-0.021 rad per joint over task 0's 50)."""
+    robot = scene.robot
+    recorded = []
+    for state in suite_tasks("libero_object")[0].init_states():
+        scene.set_flat_state(state)
+        recorded.append(scene.data.qpos[robot._ref_joint_pos_indexes].copy())
+        libero_fingers = scene.data.qpos[robot._ref_gripper_joint_pos_indexes].copy()
+    arms = []
+    for seed in range(40):
+        scene.reset_sampled(seed)
+        np.testing.assert_allclose(scene.data.qpos[robot._ref_gripper_joint_pos_indexes], libero_fingers, atol=1e-6)
+        assert np.abs(scene.data.qvel[robot._ref_joint_vel_indexes]).max() == 0.0
+        assert not np.any(robot.gripper.current_action)
+        arms.append(scene.data.qpos[robot._ref_joint_pos_indexes].copy())
+    arms, recorded = np.array(arms), np.array(recorded)
+    assert np.abs(arms.mean(0) - np.asarray(robot.init_qpos)).max() < 0.012
+    assert np.all((arms.std(0) > 0.5 * recorded.std(0)) & (arms.std(0) < 1.6 * recorded.std(0)))
+
+
 def test_truncation_is_not_termination_and_success_terminates(env, scene):
     env.set_seed(0)
     td = env.reset()
@@ -373,8 +430,6 @@ def test_a_knob_is_turned_first_and_objects_sharing_a_region_are_placed_side_by_
     scene.close()
 
 
-@pytest.mark.xfail(strict=True, reason="known: robosuite's Panda gripper keeps its smoothed command (current_action) "
-                   "across a soft reset; a fix changes every suite's demonstrations (docs/libero.md)")
 def test_a_start_does_not_depend_on_the_episode_before_it(scene):
     """The same sampled start, once after a fresh reset and once after an episode that closed the hand, gives the
     same state and the same next steps (to 1e-9: with the gripper's command reset first, only rounding-level

@@ -5,7 +5,9 @@ evaluation split, row i's first episode starts from LIBERO's fixed initial state
 task, so 500 rows run each of the 50 states of each task once, at every seed, as LIBERO evaluates (the seed
 varies the soft reset and the policy's noise); on the demonstration split a start is drawn by the task's own placement sampler
 (``Scene.reset_sampled``). The rows of one task share one simulator (``Scene``: snapshots swapped in per
-step). Observation: the scene's features, then the task's one-hot. Success is LIBERO's goal check and ends
+step). On the evaluation split a row plays one episode per seed (``hold_ended``): once it has ended, the
+collector's resets of that row leave it as it ended and it is not simulated again, so no time goes on episodes
+an evaluation does not score. Observation: the scene's features, then the task's one-hot. Success is LIBERO's goal check and ends
 the episode (``terminated``); ``max_steps`` (LIBERO's horizon for the suite) truncates. Action: OSC_POSE,
 7 numbers in [-1, 1] (a delta of at most 5 cm and 0.5 rad per step, then the gripper: -1 open, 1 closed).
 """
@@ -32,7 +34,8 @@ class LiberoEnv(EnvBase):
     batch_locked = True
 
     def __init__(self, *, suite: str, num_envs: int = 1, max_steps: int, entity_slots: int, joint_slots: int,
-                 neighbour_slots: int = 0, split: str = "eval", device="cpu", seed: int | None = None, first_row: int = 0):
+                 neighbour_slots: int = 0, split: str = "eval", device="cpu", seed: int | None = None, first_row: int = 0,
+                 hold_ended: bool | None = None):
         super().__init__(batch_size=torch.Size([num_envs]), device=device)
         if split not in SPLITS:
             raise ValueError(f"split must be one of {SPLITS}, got '{split}'")
@@ -47,6 +50,8 @@ class LiberoEnv(EnvBase):
         self.init_index = np.full(num_envs, -1, dtype=np.int64)
         self.episodes = np.zeros(num_envs, dtype=np.int64)  # episodes each row has started (sampled starts)
         self.finished = np.zeros(num_envs, dtype=bool)
+        self.hold_ended = split == "eval" if hold_ended is None else bool(hold_ended)
+        self.held = np.zeros(num_envs, dtype=bool)  # rows whose one episode has ended (``hold_ended``)
         self.clipped_count = 0
         self.obs_dim = feature_dim(entity_slots, joint_slots, neighbour_slots) + self.n_tasks
         self._features = np.zeros((num_envs, self.obs_dim - self.n_tasks))
@@ -99,6 +104,11 @@ class LiberoEnv(EnvBase):
         rows = np.arange(self.batch_size[0])
         if tensordict is not None and "_reset" in tensordict.keys():
             rows = np.nonzero(tensordict.get("_reset").reshape(-1).cpu().numpy())[0]
+            if self.hold_ended:
+                self.held[rows] |= self.finished[rows]
+                rows = rows[~self.held[rows]]
+        else:
+            self.held[:] = False
         for i in rows:
             self.reset_row(int(i))
         false = np.zeros(self.batch_size[0], dtype=bool)
@@ -121,7 +131,7 @@ class LiberoEnv(EnvBase):
             success[i] = scene.success()
             self.rows[i], self._features[i] = scene.snapshot(), scene.features()
         self.steps += 1
-        truncated = (self.steps >= self.max_steps) & ~success
+        truncated = (self.steps >= self.max_steps) & ~success & ~self.held
         self.finished |= success | truncated
         return self._output(success, clipped, truncated)
 
@@ -135,3 +145,4 @@ class LiberoEnv(EnvBase):
         """Restarts every row's sequence of starts (a rerun with the seed gives the same episodes)."""
         self.base_seed = 0 if seed is None else int(seed)
         self.episodes[:] = 0
+        self.held[:] = False

@@ -1,6 +1,7 @@
-"""A policy on LIBERO's fixed starts as they are, or with each start first settled the way a demonstration's is
-(``Scene.settle``: the arm held, the hand opening, until no object moves): does the gap between demonstration and
-evaluation starts (scripts/libero_start_gap.py) cost success?
+"""A policy on LIBERO's fixed starts as they are, or with each start first settled the way a demonstration's was
+before 03b2ee8 (``Scene.settle`` alone: the arm held, the hand opening, until no object moves; since then a
+demonstration's start also puts the robot back at rest, ``Scene.rest_robot``): does that gap between demonstration
+and evaluation starts (scripts/libero_start_gap.py) cost success?
 
     python scripts/libero_settled_starts.py task=libero_object policy=corde eval.n_episodes=100 settled=false
     python scripts/libero_settled_starts.py task=libero_object policy=corde eval.n_episodes=100 settled=true

@@ -118,7 +118,7 @@ def test_rows_sharing_a_simulator_step_as_if_alone(env):
     assert np.abs(together[:, 0] - together[:, 1]).max() > 1e-2  # two different episodes
 
 
-def test_an_evaluation_row_plays_one_episode_and_is_not_simulated_after_it(env):
+def test_an_evaluation_row_plays_one_episode_and_is_not_simulated_after_it(env, monkeypatch):
     """Eval split: once a row's episode has ended, a partial reset leaves it as it ended and its scene is not
     stepped for it again; a full reset starts every row anew. The demos split resets such a row as usual."""
     env.set_seed(0)
@@ -133,13 +133,9 @@ def test_an_evaluation_row_plays_one_episode_and_is_not_simulated_after_it(env):
     assert env.held[:3].all() and not env.held[3:].any() and (env.steps[:3] == 5).all()
     stepped = []
     for scene in env.scenes.values():
-        original = scene.step
-        scene.step = lambda action, _s=scene, _f=original: (stepped.append(_s.spec.index), _f(action))[1]
-    try:
-        out = env.step(after.set("action", torch.ones(12, 7)))["next"]
-    finally:
-        for scene in env.scenes.values():
-            del scene.step
+        monkeypatch.setattr(scene, "step", lambda action, index=scene.spec.index: stepped.append(index))
+    out = env.step(after.set("action", torch.ones(12, 7)))["next"]
+    monkeypatch.undo()
     assert stepped == [] and all(env.rows[r] is ended[r] for r in range(3))
     assert not out["done"][:3].any()
     env.reset()

@@ -3,6 +3,7 @@ import torch
 from torch import nn
 
 from corde_rl.diffusion import consistent_eps, ode_endpoint, shift_plan
+from corde_rl.diffusion.plans import replanned_from
 from corde_rl.modules.base import CoRDEModule
 from corde_rl.utils.distributed import rand_rows, randint_rows, randn_rows_like
 
@@ -55,9 +56,10 @@ class _Noising(nn.Module):
             return (t, noise, noisy, t, noisy) if self.chain_start else (t, noise, noisy)
         draw = rand_rows(action.shape[0], device=action.device)
         as_rows = lambda flag: flag.reshape(-1, *([1] * (action.dim() - 1)))  # noqa: E731
-        # rows shaped as an inference replan: the plan made replan_shift steps ago (the chunk, shifted and
-        # padded as ChunkedActor passes it, clamped as the sampler clamps it), noised to the warm start's step;
-        # ``replan_row`` marks rows whose action is such a plan by construction (a rollout's own)
+        # rows shaped as an inference replan at the row's own step: the plan made replan_shift steps earlier,
+        # shifted and padded as ChunkedActor passes it (clamped as the sampler clamps it), noised to the warm
+        # start's step. A demonstration row's chunk starts at its observation, so that plan's rest is the chunk's
+        # head (replanned_from); ``replan_row`` marks rows whose action is the previous plan itself (a rollout's)
         replan = (draw >= self.fresh_fraction) & (draw < self.fresh_fraction + self.replan_fraction)
         if replan_row is not None:
             if self.replan_step is None:
@@ -66,7 +68,11 @@ class _Noising(nn.Module):
             draw = torch.where(replan, torch.ones_like(draw), draw)  # not also a fresh row
         if replan.any():
             t = torch.where(replan, torch.full_like(t, self.replan_step), t)
-            warm = self.schedule.add_noise(shift_plan(action, self.replan_shift).clamp(-1, 1), noise, t)
+            previous = replanned_from(action, self.replan_shift)
+            if replan_row is not None:
+                previous = torch.where(as_rows(replan_row.reshape(replan.shape)), shift_plan(action, self.replan_shift),
+                                       previous)
+            warm = self.schedule.add_noise(previous.clamp(-1, 1), noise, t)
             noisy = torch.where(as_rows(replan), warm, noisy)
         # rows that start a plan from noise alone, as the sampler's fresh_start does
         fresh = draw < self.fresh_fraction
@@ -86,8 +92,10 @@ CHAIN_KEYS = ("chain_timestep", "chain_start")
 class NoisingStep(CoRDEModule):
     """action_norm -> timestep [B], noise, noisy_action (t uniform in ``t_range``; a ``fresh_fraction``
     of the rows instead holds pure noise at ``fresh_step``, the sampler's fresh-plan start; a
-    ``replan_fraction`` holds the input of a warm replan ``replan_shift`` actions into the plan: the chunk
-    shifted by that many and padded with its last action, noised to ``replan_step``).
+    ``replan_fraction`` holds the input of a warm replan at the row's step, ``replan_shift`` actions after the
+    plan it replaces: the chunk's first H - replan_shift actions padded with the last of them (that plan's rest,
+    aligned with the row's observation), noised to ``replan_step``; rows marked ``replan_row`` hold the replaced
+    plan itself, shifted as the actor shifts it).
 
     ``chain_start=True`` also writes where the teacher's target chain starts (``chain_timestep``,
     ``chain_start``): the row's own (t, x_t), except that a fresh row's chain starts from the same

@@ -35,9 +35,10 @@ def make_corde_pipeline(policy, *, lambda_max: float = 4.0, lambda_mode: str = "
     ``fresh_target``: where a fresh row's teacher chain starts: ``fresh_start`` (the row's own noisy
     input) or ``pure_noise`` (the same noise at the last step: the teacher's whole chain, so the
     one-step student's fresh plans match the teacher's plans from noise, not from a truncated start).
-    ``replan_fraction`` of the rows are shaped as a warm replan after ``replan_shift`` executed actions
-    (the chunk shifted and padded with its last action, noised to ``replan_start`` of the schedule, as
-    ``ChunkedActor`` with ``warm_start=replan_start`` passes it); their target is the teacher's chain from it.
+    ``replan_fraction`` of the rows are shaped as a warm replan at the row's step, ``replan_shift`` actions
+    after the plan it replaces (that plan's rest, the chunk's head padded with its last action, noised to
+    ``replan_start`` of the schedule, as ``ChunkedActor`` with ``warm_start=replan_start`` passes it); their
+    target is the teacher's chain from it.
     A batch's ``replan_row`` [B] (optional) marks rows whose ``action`` is a plan of the student's own rollouts
     (``corde_rl.training.on_policy``): replan rows too, whatever the fractions.
     """

@@ -1,7 +1,7 @@
 """On-policy replan rows (DAgger-style): the student's own warm replans as distillation inputs.
 
 A plan per several control steps warm-starts from the rest of the previous plan. Rows cut from the
-demonstrations (``distill.replan_fraction``) give the demonstrator's chunk as that previous plan; a rolled-out
+demonstrations (``distill.replan_fraction``) give the demonstrator's actions as that previous plan; a rolled-out
 student meets its own plans, in states its own errors led to. ``OnPolicyReplans`` rolls the policy out at
 its inference scheme at given training steps, keeps (observation history, the plan being replaced) at each
 warm replan, and ``sample`` puts a share of them in every batch, marked ``replan_row``: the pipeline's

@@ -73,9 +73,13 @@ def test_pure_noise_target_is_the_teachers_whole_chain_from_the_same_noise():
 
 
 def test_replan_rows_hold_the_shifted_padded_chunk_noised_to_the_warm_step_and_chain_from_it():
-    """A replan row is what ChunkedActor hands a warm replan: the plan's rest after ``replan_shift`` actions,
-    padded with its last action (shift_plan), noised to the warm step; fresh rows and the rest are as before."""
+    """A replan row is what ChunkedActor hands a warm replan at the row's step: the plan made ``replan_shift``
+    actions earlier, shifted and padded with its last action, noised to the warm step. A demonstration chunk
+    starts at the row's observation, so that plan's rest is the chunk's head padded (``replanned_from``), not the
+    chunk shifted (which would run ``replan_shift`` steps ahead of the observation); fresh rows and the rest are
+    as before."""
     from corde_rl.diffusion import shift_plan
+    from corde_rl.diffusion.plans import replanned_from
 
     teacher, *_ = build()
     step = NoisingStep(teacher, t_range=(0, 13), fresh_step=12, fresh_fraction=0.3, chain_start=True,
@@ -84,7 +88,7 @@ def test_replan_rows_hold_the_shifted_padded_chunk_noised_to_the_warm_step_and_c
     td = step(batch(600).set("action_norm", action.clone()))
     t, noise = td["timestep"], td["noise"]
     ab = teacher.schedule.alpha_bar(torch.tensor(4))
-    warm = ab.sqrt() * shift_plan(action, 3).clamp(-1, 1) + (1 - ab).sqrt() * noise  # clamped as the sampler does
+    warm = ab.sqrt() * replanned_from(action, 3).clamp(-1, 1) + (1 - ab).sqrt() * noise  # clamped as the sampler does
     is_warm = torch.isclose(td["noisy_action"], warm, atol=1e-6).flatten(1).all(-1)
     fresh = torch.isclose(td["noisy_action"], (1 - teacher.schedule.alpha_bar(torch.tensor(12))).sqrt() * noise,
                           atol=1e-6).flatten(1).all(-1)
@@ -95,7 +99,11 @@ def test_replan_rows_hold_the_shifted_padded_chunk_noised_to_the_warm_step_and_c
     assert torch.allclose(td["noisy_action"][rest], plain[rest], atol=1e-6)  # the true chunk, at its own t
     assert torch.equal(td["chain_start"][is_warm], td["noisy_action"][is_warm])  # the chain from the warm input
     assert torch.equal(td["chain_timestep"][is_warm], t[is_warm])
-    assert (shift_plan(action, 3) - action).abs()[:, -3:].max() > 0.1  # the padded tail differs from the chunk's
+    assert (replanned_from(action, 3) - action).abs()[:, -3:].max() > 0.1  # the padded tail differs from the chunk's
+    shifted = ab.sqrt() * shift_plan(action, 3).clamp(-1, 1) + (1 - ab).sqrt() * noise
+    differs = (shift_plan(action, 3).clamp(-1, 1) != replanned_from(action, 3).clamp(-1, 1)).flatten(1).any(-1)
+    assert (is_warm & differs).sum() > 100  # rows where the two readings tell apart
+    assert not (torch.isclose(td["noisy_action"], shifted, atol=1e-6).flatten(1).all(-1) & differs).any()
     assert (action.abs() > 1).any()
     with pytest.raises(ValueError, match="replan_fraction"):
         NoisingStep(teacher, fresh_step=12, fresh_fraction=0.7, replan_step=4, replan_fraction=0.4, replan_shift=3)
@@ -134,3 +142,17 @@ def test_rows_marked_replan_row_are_replans_whatever_the_fractions():
     unmarked = NoisingStep(teacher, t_range=(0, 13), fresh_step=12, fresh_fraction=0.5)
     with pytest.raises(ValueError, match="replan_step"):
         unmarked(batch(200).set("action_norm", action.clone()).set("replan_row", marked))
+
+
+def test_a_replan_rows_warm_plan_is_the_earlier_plan_shifted_as_the_actor_shifts_it():
+    """Along one demonstration, the chunk from step s - k, shifted by k as ChunkedActor shifts a plan after k
+    executed actions, is the warm plan ``replanned_from`` builds from the chunk at step s."""
+    from corde_rl.diffusion import shift_plan
+    from corde_rl.diffusion.plans import replanned_from
+
+    actions, horizon = torch.randn(40, 3), 8
+    chunk = lambda s: actions[s:s + horizon].unsqueeze(0)  # noqa: E731
+    for k in (1, 3, 4, 7):
+        for s in range(k, 40 - horizon):
+            assert torch.equal(replanned_from(chunk(s), k), shift_plan(chunk(s - k), k))
+        assert not torch.equal(replanned_from(chunk(10), k), shift_plan(chunk(10), k))

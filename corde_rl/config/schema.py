@@ -380,6 +380,7 @@ class DistillConfig(Config):
     replan_fraction: float = of("target", 0.0)
     replan_start: float = of("target", 0.2)
     replan_shift: int = of("target", 4)
+    replan_lead: int | tuple[int, int] | None = of("target", None)  # keyed only when set
     onpolicy_fraction: float = of("onpolicy", 0.0)
     onpolicy_start: int = of("onpolicy", 1000)
     onpolicy_every: int = of("onpolicy", 250)
@@ -411,7 +412,8 @@ class DistillConfig(Config):
         when set)."""
         return {f.name: to_plain(getattr(self, f.name)) for f in dataclasses.fields(self)
                 if f.metadata.get("key", True) and not (f.name == "tasks" and self.tasks is None)
-                and not (f.name == "fuse_steps" and self.fuse_steps == 0)}  # unset: the keys of before
+                and not (f.name == "fuse_steps" and self.fuse_steps == 0)
+                and not (f.name == "replan_lead" and self.replan_lead is None)}  # unset: the keys of before
 
     def check(self) -> None:
         at_least(self, "seed", low=0, null="the run's seed")
@@ -437,6 +439,12 @@ class DistillConfig(Config):
              f"+ distill.fresh_fraction={self.fresh_fraction} must be <= 1 (shares of one batch)")
         fraction(self, "replan_start")
         positive(self, "replan_shift", "onpolicy_every", "onpolicy_episodes")
+        lead = self.replan_lead
+        need(self, "replan_lead", lead is None or (
+            (isinstance(lead, int) and 0 <= lead <= self.replan_shift) or
+            (isinstance(lead, tuple) and len(lead) == 2 and all(isinstance(v, int) for v in lead)
+             and 0 <= lead[0] <= lead[1] <= self.replan_shift)),
+             f"must be null, an int or a [low, high] pair in [0, distill.replan_shift={self.replan_shift}]")
         at_least(self, "fuse_steps", low=0)
         need(self, "fuse_steps", self.fuse_steps == 0 or self.top_k == 1,
              f"needs distill.top_k=1 (the fused router serves the one-call planner), got top_k={self.top_k}")

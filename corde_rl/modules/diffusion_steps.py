@@ -28,7 +28,7 @@ class PolicyInputs(CoRDEModule):
 class _Noising(nn.Module):
     def __init__(self, policy, t_range: tuple[int, int] | None = None, fresh_step: int | None = None,
                  fresh_fraction: float = 0.0, chain_start: bool = False, replan_step: int | None = None,
-                 replan_fraction: float = 0.0, replan_shift: int = 0):
+                 replan_fraction: float = 0.0, replan_shift: int = 0, replan_lead=None):
         super().__init__()
         self.schedule = policy.schedule
         steps = policy.schedule.num_steps
@@ -46,6 +46,11 @@ class _Noising(nn.Module):
             raise ValueError(f"replan_shift must be in [1, horizon={policy.horizon}), got {replan_shift}")
         self.low, self.high, self.fresh_step, self.fresh_fraction = low, high, fresh_step, fresh_fraction
         self.replan_step, self.replan_fraction, self.replan_shift = replan_step, replan_fraction, replan_shift
+        lead = replan_shift if replan_lead is None else replan_lead
+        self.replan_lead = (lead, lead) if isinstance(lead, int) else tuple(int(v) for v in lead)
+        if replan_step is not None and not 0 <= self.replan_lead[0] <= self.replan_lead[1] <= replan_shift:
+            raise ValueError(f"replan_lead must be an int or a [low, high] pair in [0, replan_shift={replan_shift}], "
+                             f"got {replan_lead}")
         self.chain_start, self.last_step = chain_start, steps - 1
 
     def forward(self, action, replan_row=None):
@@ -56,10 +61,10 @@ class _Noising(nn.Module):
             return (t, noise, noisy, t, noisy) if self.chain_start else (t, noise, noisy)
         draw = rand_rows(action.shape[0], device=action.device)
         as_rows = lambda flag: flag.reshape(-1, *([1] * (action.dim() - 1)))  # noqa: E731
-        # rows shaped as an inference replan at the row's own step: the plan made replan_shift steps earlier,
-        # shifted and padded as ChunkedActor passes it (clamped as the sampler clamps it), noised to the warm
-        # start's step. A demonstration row's chunk starts at its observation, so that plan's rest is the chunk's
-        # head (replanned_from); ``replan_row`` marks rows whose action is the previous plan itself (a rollout's)
+        # rows shaped as a warm replan: a plan's rest, shifted and padded as ChunkedActor passes it (clamped as the
+        # sampler clamps it), noised to the warm start's step. A demonstration row's chunk starts at its
+        # observation: its rest runs replan_lead steps ahead of it (replanned_from; 0 is the inference shape);
+        # ``replan_row`` marks rows whose action is the replaced plan itself (a rollout's)
         replan = (draw >= self.fresh_fraction) & (draw < self.fresh_fraction + self.replan_fraction)
         if replan_row is not None:
             if self.replan_step is None:
@@ -68,7 +73,9 @@ class _Noising(nn.Module):
             draw = torch.where(replan, torch.ones_like(draw), draw)  # not also a fresh row
         if replan.any():
             t = torch.where(replan, torch.full_like(t, self.replan_step), t)
-            previous = replanned_from(action, self.replan_shift)
+            low, high = self.replan_lead
+            lead = low if low == high else randint_rows(low, high + 1, n=action.shape[0], device=action.device)
+            previous = replanned_from(action, self.replan_shift, lead)
             if replan_row is not None:
                 previous = torch.where(as_rows(replan_row.reshape(replan.shape)), shift_plan(action, self.replan_shift),
                                        previous)
@@ -92,10 +99,11 @@ CHAIN_KEYS = ("chain_timestep", "chain_start")
 class NoisingStep(CoRDEModule):
     """action_norm -> timestep [B], noise, noisy_action (t uniform in ``t_range``; a ``fresh_fraction``
     of the rows instead holds pure noise at ``fresh_step``, the sampler's fresh-plan start; a
-    ``replan_fraction`` holds the input of a warm replan at the row's step, ``replan_shift`` actions after the
-    plan it replaces: the chunk's first H - replan_shift actions padded with the last of them (that plan's rest,
-    aligned with the row's observation), noised to ``replan_step``; rows marked ``replan_row`` hold the replaced
-    plan itself, shifted as the actor shifts it).
+    ``replan_fraction`` holds the input of a warm replan ``replan_shift`` actions after the plan it replaces:
+    H - replan_shift of the chunk's actions from ``replan_lead`` on (how far that rest runs ahead of the row's
+    observation: 0 is the inference shape, replan_shift (the default) the chunk shifted; a [low, high] pair draws
+    it per row), padded with the last of them, noised to ``replan_step``; rows marked ``replan_row`` hold the
+    replaced plan itself, shifted as the actor shifts it).
 
     ``chain_start=True`` also writes where the teacher's target chain starts (``chain_timestep``,
     ``chain_start``): the row's own (t, x_t), except that a fresh row's chain starts from the same
@@ -104,11 +112,11 @@ class NoisingStep(CoRDEModule):
 
     def __init__(self, policy, *, t_range=None, fresh_step: int | None = None,
                  fresh_fraction: float = 0.0, chain_start: bool = False, replan_step: int | None = None,
-                 replan_fraction: float = 0.0, replan_shift: int = 0, in_keys=("action_norm",),
+                 replan_fraction: float = 0.0, replan_shift: int = 0, replan_lead=None, in_keys=("action_norm",),
                  out_keys=("timestep", "noise", "noisy_action")):
         out_keys = list(out_keys) + (list(CHAIN_KEYS) if chain_start else [])
         noising = _Noising(policy, t_range, fresh_step, fresh_fraction, chain_start, replan_step=replan_step,
-                           replan_fraction=replan_fraction, replan_shift=replan_shift)
+                           replan_fraction=replan_fraction, replan_shift=replan_shift, replan_lead=replan_lead)
         super().__init__(noising, in_keys=list(in_keys) + ["replan_row"], out_keys=out_keys,
                          strict=False)  # replan_row: optional
 

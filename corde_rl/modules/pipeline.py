@@ -26,7 +26,7 @@ def make_corde_pipeline(policy, *, lambda_max: float = 4.0, lambda_mode: str = "
                         score_evidence: bool = False, target_steps: int = 1,
                         fresh_start: float | None = None, fresh_fraction: float = 0.0,
                         fresh_target: str = "fresh_start", replan_fraction: float = 0.0,
-                        replan_start: float = 0.2, replan_shift: int = 4) -> TensorDictSequential:
+                        replan_start: float = 0.2, replan_shift: int = 4, replan_lead=None) -> TensorDictSequential:
     """``policy``: a CoRDEPolicy (its teacher, concept prior, router and experts are used as they are).
 
     Timesteps are drawn below the fresh-plan start step (the whole chain without ``fresh_start``);
@@ -35,10 +35,11 @@ def make_corde_pipeline(policy, *, lambda_max: float = 4.0, lambda_mode: str = "
     ``fresh_target``: where a fresh row's teacher chain starts: ``fresh_start`` (the row's own noisy
     input) or ``pure_noise`` (the same noise at the last step: the teacher's whole chain, so the
     one-step student's fresh plans match the teacher's plans from noise, not from a truncated start).
-    ``replan_fraction`` of the rows are shaped as a warm replan at the row's step, ``replan_shift`` actions
-    after the plan it replaces (that plan's rest, the chunk's head padded with its last action, noised to
-    ``replan_start`` of the schedule, as ``ChunkedActor`` with ``warm_start=replan_start`` passes it); their
-    target is the teacher's chain from it.
+    ``replan_fraction`` of the rows are shaped as a warm replan ``replan_shift`` actions after the plan it
+    replaces (that plan's rest padded with its last action, noised to ``replan_start`` of the schedule, as
+    ``ChunkedActor`` with ``warm_start=replan_start`` passes it), the rest running ``replan_lead`` steps ahead of
+    the row's observation (None: replan_shift, the chunk itself shifted; 0: the inference shape; a [low, high]
+    pair: drawn per row; NoisingStep); their target is the teacher's chain from it.
     A batch's ``replan_row`` [B] (optional) marks rows whose ``action`` is a plan of the student's own rollouts
     (``corde_rl.training.on_policy``): replan rows too, whatever the fractions.
     """
@@ -54,7 +55,8 @@ def make_corde_pipeline(policy, *, lambda_max: float = 4.0, lambda_mode: str = "
         policy.concept_prior,
         policy.router,
         NoisingStep(teacher, t_range=t_range, fresh_step=fresh_step, fresh_fraction=fresh_fraction, chain_start=chain,
-                    replan_step=replan_step, replan_fraction=replan_fraction, replan_shift=replan_shift),
+                    replan_step=replan_step, replan_fraction=replan_fraction, replan_shift=replan_shift,
+                    replan_lead=replan_lead),
         TeacherEps(teacher, target_steps, chain_start=chain),
         LoRAExpertEnsemble(policy.experts),
         EvidenceScorer(evidence_temperature, relative_evidence,

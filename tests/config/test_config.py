@@ -290,10 +290,12 @@ def test_a_corde_cache_key_is_derived_from_the_schema():
     assert None not in concerns and {"lora", "posterior", "optim", "mapping", "inference"} <= concerns
     unkeyed = {f.name for f in dc.fields(DistillConfig) if not f.metadata["key"]}
     assert unkeyed == {"seed", "beta", "top_k", "eval"}
-    assert set(base.cache_key()) == {f.name for f in dc.fields(DistillConfig)} - unkeyed - {"tasks", "fuse_steps"}  # both keyed once set
+    once_set = {"tasks", "fuse_steps", "replan_lead"}  # keyed once set
+    assert set(base.cache_key()) == {f.name for f in dc.fields(DistillConfig)} - unkeyed - once_set
     assert base.cache_key() != dc.replace(base, rank=2).cache_key()
     assert base.cache_key() == dc.replace(base, beta=0.0, top_k=2).cache_key()
     assert dc.replace(base, tasks=("reach-v3",)).cache_key()["tasks"] == ["reach-v3"]
+    assert dc.replace(base, replan_lead=(0, 4)).cache_key()["replan_lead"] == [0, 4]
     assert base.part("lora") == {"n_experts": 8, "rank": 3, "alpha": 8.0, "lora_mlp": False, "init_b_std": 0.0}
 
 

@@ -72,43 +72,49 @@ def test_pure_noise_target_is_the_teachers_whole_chain_from_the_same_noise():
         TeacherEps(teacher, 1, chain_start=True)
 
 
-def test_replan_rows_hold_the_shifted_padded_chunk_noised_to_the_warm_step_and_chain_from_it():
-    """A replan row is what ChunkedActor hands a warm replan at the row's step: the plan made ``replan_shift``
-    actions earlier, shifted and padded with its last action, noised to the warm step. A demonstration chunk
-    starts at the row's observation, so that plan's rest is the chunk's head padded (``replanned_from``), not the
-    chunk shifted (which would run ``replan_shift`` steps ahead of the observation); fresh rows and the rest are
-    as before."""
-    from corde_rl.diffusion import shift_plan
+@pytest.mark.parametrize("lead", [None, 0, (0, 3)])
+def test_replan_rows_hold_a_plans_padded_rest_noised_to_the_warm_step_and_chain_from_it(lead):
+    """A replan row is what ChunkedActor hands a warm replan: a plan's rest after ``replan_shift`` actions,
+    padded with its last action, noised to the warm step. The rest runs ``replan_lead`` steps ahead of the row's
+    observation: by default ``replan_shift`` (the row's chunk shifted, shift_plan), 0 the inference shape (the
+    plan made ``replan_shift`` steps earlier, shifted: the chunk's head padded), a pair drawn per row. Fresh rows
+    and the rest are as before."""
     from corde_rl.diffusion.plans import replanned_from
 
     teacher, *_ = build()
     step = NoisingStep(teacher, t_range=(0, 13), fresh_step=12, fresh_fraction=0.3, chain_start=True,
-                       replan_step=4, replan_fraction=0.4, replan_shift=3)
+                       replan_step=4, replan_fraction=0.4, replan_shift=3, replan_lead=lead)
     action = torch.arange(8.0).reshape(1, 8, 1).expand(600, 8, 2) / 8 + torch.randn(600, 1, 2)
     td = step(batch(600).set("action_norm", action.clone()))
     t, noise = td["timestep"], td["noise"]
     ab = teacher.schedule.alpha_bar(torch.tensor(4))
-    warm = ab.sqrt() * replanned_from(action, 3).clamp(-1, 1) + (1 - ab).sqrt() * noise  # clamped as the sampler does
-    is_warm = torch.isclose(td["noisy_action"], warm, atol=1e-6).flatten(1).all(-1)
+    leads = {None: [3], 0: [0], (0, 3): [0, 1, 2, 3]}[lead]
+    warm_at = {k: ab.sqrt() * replanned_from(action, 3, k).clamp(-1, 1) + (1 - ab).sqrt() * noise
+               for k in range(4)}  # clamped as the sampler does
+    match = {k: torch.isclose(td["noisy_action"], w, atol=1e-6).flatten(1).all(-1) for k, w in warm_at.items()}
+    is_warm = torch.stack([match[k] for k in leads]).any(0)
     fresh = torch.isclose(td["noisy_action"], (1 - teacher.schedule.alpha_bar(torch.tensor(12))).sqrt() * noise,
                           atol=1e-6).flatten(1).all(-1)
     assert 170 < is_warm.sum() < 310 and 110 < fresh.sum() < 250 and not (is_warm & fresh).any()
     assert (t[is_warm] == 4).all() and (t[fresh] == 12).all()
+    clamped = {k: replanned_from(action, 3, k).clamp(-1, 1) for k in range(4)}
+    for k in set(range(4)) - set(leads):  # no row holds a lead outside the setting, where the leads tell apart
+        apart = torch.stack([(clamped[k] != clamped[j]).flatten(1).any(-1) for j in leads]).all(0)
+        assert (is_warm & apart).sum() > 100 and not (match[k] & apart).any()
+    if len(leads) > 1:
+        assert all((match[k] & is_warm).sum() > 20 for k in leads)  # every lead drawn
     rest = ~is_warm & ~fresh
     plain = teacher.schedule.add_noise(action, noise, t)
     assert torch.allclose(td["noisy_action"][rest], plain[rest], atol=1e-6)  # the true chunk, at its own t
     assert torch.equal(td["chain_start"][is_warm], td["noisy_action"][is_warm])  # the chain from the warm input
     assert torch.equal(td["chain_timestep"][is_warm], t[is_warm])
-    assert (replanned_from(action, 3) - action).abs()[:, -3:].max() > 0.1  # the padded tail differs from the chunk's
-    shifted = ab.sqrt() * shift_plan(action, 3).clamp(-1, 1) + (1 - ab).sqrt() * noise
-    differs = (shift_plan(action, 3).clamp(-1, 1) != replanned_from(action, 3).clamp(-1, 1)).flatten(1).any(-1)
-    assert (is_warm & differs).sum() > 100  # rows where the two readings tell apart
-    assert not (torch.isclose(td["noisy_action"], shifted, atol=1e-6).flatten(1).all(-1) & differs).any()
     assert (action.abs() > 1).any()
     with pytest.raises(ValueError, match="replan_fraction"):
         NoisingStep(teacher, fresh_step=12, fresh_fraction=0.7, replan_step=4, replan_fraction=0.4, replan_shift=3)
     with pytest.raises(ValueError, match="replan_shift"):
         NoisingStep(teacher, replan_step=4, replan_fraction=0.4, replan_shift=8)
+    with pytest.raises(ValueError, match="replan_lead"):
+        NoisingStep(teacher, replan_step=4, replan_fraction=0.4, replan_shift=3, replan_lead=4)
 
 
 def test_no_replan_rows_leaves_the_batches_as_they_were():
@@ -146,7 +152,8 @@ def test_rows_marked_replan_row_are_replans_whatever_the_fractions():
 
 def test_a_replan_rows_warm_plan_is_the_earlier_plan_shifted_as_the_actor_shifts_it():
     """Along one demonstration, the chunk from step s - k, shifted by k as ChunkedActor shifts a plan after k
-    executed actions, is the warm plan ``replanned_from`` builds from the chunk at step s."""
+    executed actions, is the warm plan ``replanned_from`` builds from the chunk at step s with lead 0; with lead
+    k it is the chunk at s shifted; per-row leads pick per row."""
     from corde_rl.diffusion import shift_plan
     from corde_rl.diffusion.plans import replanned_from
 
@@ -156,3 +163,9 @@ def test_a_replan_rows_warm_plan_is_the_earlier_plan_shifted_as_the_actor_shifts
         for s in range(k, 40 - horizon):
             assert torch.equal(replanned_from(chunk(s), k), shift_plan(chunk(s - k), k))
         assert not torch.equal(replanned_from(chunk(10), k), shift_plan(chunk(10), k))
+        assert torch.equal(replanned_from(chunk(10), k, k), shift_plan(chunk(10), k))
+    both = torch.cat([chunk(12), chunk(20)])
+    mixed = replanned_from(both, 4, torch.tensor([0, 4]))
+    assert torch.equal(mixed[:1], shift_plan(chunk(8), 4)) and torch.equal(mixed[1:], shift_plan(chunk(20), 4))
+    with pytest.raises(ValueError, match="lead"):
+        replanned_from(both, 4, 5)

@@ -25,11 +25,12 @@ fresh_start: 0.8      # fresh plans start from noise at 80% of the schedule (alp
 fresh_fraction: 0.5   # share of each batch drawn as such fresh starts; the rest is data noised to t <= fresh step
 fresh_target: pure_noise  # a fresh row's target: the teacher's whole chain from the same noise at the last
                           # step (pure_noise), or its chain from the fresh start itself (fresh_start)
-replan_fraction: 0.0   # share of each batch shaped as a warm replan at the row's step: the plan made replan_shift
-                       # steps earlier, shifted and padded (the chunk's head padded with its last action), noised
-                       # to replan_start (the teacher's chain from it as target)
+replan_fraction: 0.0   # share of each batch shaped as a warm replan: a plan's rest after replan_shift actions,
+                       # padded with its last action, noised to replan_start (the teacher's chain from it as target)
 replan_start: 0.2      # match distill.eval.warm_start
 replan_shift: 4        # match the actions executed per plan (distill.eval.n_action_steps)
+replan_lead: null      # how far a replan row's warm plan runs ahead of its observation, in steps: null = replan_shift
+                       # (the row's chunk shifted), 0 = the inference shape, [low, high] = drawn per row
 onpolicy_fraction: 0.0 # share of each batch from the student's own warm replans (DAgger-style; 0: none), rolled
 onpolicy_start: 1000   # out at its distill.eval scheme from this step on, every onpolicy_every steps,
 onpolicy_every: 250    # onpolicy_episodes episodes each time (rows aggregated)

@@ -74,7 +74,7 @@ def plot_usage_by_group(usage: np.ndarray, names: list[str], path: str | Path, t
     ax.set_xticks(range(usage.shape[1]), [str(k) for k in range(usage.shape[1])])
     ax.set_yticks(range(len(names)), names, fontsize=7)
     ax.set_xlabel("expert")
-    ax.set_title(title or "share of each task's rollout steps per expert", fontsize=8)
+    fig.suptitle(title or "share of each task's rollout steps per expert", fontsize=8)  # over the labels too
     fig.colorbar(image, ax=ax, fraction=0.04)
     fig.tight_layout()
     path = Path(path)

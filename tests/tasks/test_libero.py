@@ -13,7 +13,7 @@ from corde_rl.tasks.libero.control import hold_orientation  # noqa: E402
 from corde_rl.tasks.libero.demonstrator import (DEMO_DEFAULTS, MAX_REGRASPS, PickPlace, Style,  # noqa: E402
                                                 run_episode, start_seed)
 from corde_rl.tasks.libero.scene import Scene, feature_dim  # noqa: E402
-from corde_rl.tasks.libero.suites import N_INIT_STATES, NEIGHBOUR_SLOTS, suite_tasks  # noqa: E402
+from corde_rl.tasks.libero.suites import HORIZONS, N_INIT_STATES, NEIGHBOUR_SLOTS, suite_tasks  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -342,6 +342,29 @@ def test_objects_on_a_fixture_region_start_where_the_fixed_starts_put_them():
     scene.close()
 
 
+def test_the_top_drawer_is_opened_and_the_bowl_put_inside_within_the_suites_horizon():
+    """LIBERO-Goal task 3 (move the bowl from under the drawer, open it, put the bowl in) by LIBERO's own check
+    within LIBERO-Goal's 300 steps, carried into the drawer just over its walls, not 20 cm over its floor."""
+    from corde_rl.tasks.libero.articulation import drawer_top
+    from corde_rl.tasks.libero.demonstrator import start_seed
+
+    spec = suite_tasks("libero_goal")[3]
+    scene = Scene(spec, entity_slots=ENTITY_SLOTS["libero_goal"], joint_slots=JOINT_SLOTS["libero_goal"])
+    carried = []
+    original = PickPlace.carry_z
+    for k in (1, 3):
+        scene.reset_sampled(start_seed(0, 3, k))
+        top = drawer_top(scene, "wooden_cabinet_1_top_region")
+        floor = scene.entity_pose("wooden_cabinet_1_top_region")[0][2]
+        with pytest.MonkeyPatch.context() as patch:
+            patch.setattr(PickPlace, "carry_z", lambda self, *a: carried.append(original(self, *a)) or carried[-1])
+            episode = run_episode(scene, np.random.default_rng([0, 3, k]), max_steps=HORIZONS["libero_goal"],
+                                  cfg=DEMO_DEFAULTS)
+        assert episode["success"], f"start {k}: ended in {episode['stage_names'][int(episode['phase'][-1])]}"
+        assert top + 0.03 < carried[-1] < floor + 0.2
+    scene.close()
+
+
 @pytest.mark.parametrize("task, primitive", [(7, "turnon"), (0, "open")])
 def test_scripted_articulation_succeeds(task, primitive):
     """LIBERO-Goal's knob (turn the stove on) and drawer (open the middle drawer): a scripted episode each, by
@@ -371,9 +394,11 @@ def test_a_goal_without_a_primitive_is_named():
 
 def test_an_object_the_open_drawer_would_cover_is_moved_aside_first():
     """LIBERO-Goal "open the top drawer and put the bowl inside": where the opened drawer would hang over the bowl
-    (a hand coming down would hit it), the plan first moves the bowl to a free spot on the table, clear of the
-    opened drawer and of everything else, no farther from the arm; the simulator is left as it was."""
-    from corde_rl.tasks.libero.clearing import HAND_CLEAR, free_spot, opened_points, overhung, table_bounds
+    (a hand coming down would hit it), the plan first moves the bowl to a free spot on the table, a hand's breadth
+    clear of the opened drawer, touching nothing else, no farther from the arm's start and not near its base; the
+    simulator is left as it was."""
+    from corde_rl.tasks.libero.clearing import (BASE_CLEAR, HAND_CLEAR, free_spot, opened_points, overhung,
+                                                table_bounds)
     from corde_rl.tasks.libero.demonstrator import primitives, start_seed, with_openings
 
     spec = suite_tasks("libero_goal")[3]
@@ -389,9 +414,12 @@ def test_an_object_the_open_drawer_would_cover_is_moved_aside_first():
     centre = scene.entity_pose(bowl)[0]
     hull = scene.entity_points(bowl)
     radius = np.linalg.norm(hull[:, :2] - centre[:2], axis=1).max()
-    others = np.concatenate([scene.obstacle_points(bowl), drawer])
+    others, above = scene.obstacle_points(bowl), drawer[drawer[:, 2] > hull[:, 2].min() + 0.005]
     others = others[others[:, 2] > hull[:, 2].min() + 0.005]
-    assert np.linalg.norm(others[:, :2] - spot[:2], axis=1).min() > radius + HAND_CLEAR
+    assert np.linalg.norm(above[:, :2] - spot[:2], axis=1).min() > radius + HAND_CLEAR
+    assert np.linalg.norm(others[:, :2] - spot[:2], axis=1).min() > radius
+    base = scene.data.xpos[scene.model.body("robot0_base").id][:2]
+    assert np.linalg.norm(spot[:2] - base) >= BASE_CLEAR
     lower, upper = table_bounds(scene)
     assert np.all(spot[:2] >= lower) and np.all(spot[:2] <= upper) and np.isclose(spot[2], hull[:, 2].min())
     assert np.linalg.norm(spot[:2] - home[:2]) <= max(np.linalg.norm(centre[:2] - home[:2]), 0.25)

@@ -7,9 +7,10 @@ from __future__ import annotations
 import numpy as np
 
 from corde_rl.tasks.base import NoDemonstrator
-from corde_rl.tasks.libero.control import STAGE_LIMIT, finger_axis, orientation_error, towards, yawed
+from corde_rl.tasks.libero.control import STAGE_LIMIT, finger_axis, let_go, orientation_error, towards, yawed
 from corde_rl.tasks.libero.grasping import choose_grasp
 
+BACK_OFF = 0.06  # metres out from the handle an opening backs off before the next primitive
 PUSH_STANDOFF = 0.05  # metres in front of a drawer's face the closed fingers go down before pushing it shut
 SLIDE = 2  # mujoco.mjtJoint.mjJNT_SLIDE
 PRESHAPE = 0.031  # fingers (m each) at which closing stops before a handle: they settle near 0.022 (it lags)
@@ -42,6 +43,17 @@ def is_shut(scene, name: str) -> bool:
     except ValueError:
         return False
     return abs(float(scene.data.qpos[scene.model.jnt_qposadr[joint]]) - target) > 0.05
+
+
+def drawer_top(scene, region: str) -> float | None:
+    """The top of the drawer (or other sliding part) holding goal region ``region`` as it stands now (None where
+    ``region`` is no region on a sliding joint)."""
+    if region not in scene.inner.object_sites_dict or not scene.joints(region):
+        return None
+    joint = scene.model.joint(scene.joints(region)[0]).id
+    if scene.model.jnt_type[joint] != SLIDE:
+        return None
+    return float(scene.body_points(int(scene.model.jnt_bodyid[joint]))[:, 2].max())
 
 
 class TurnKnob:
@@ -130,7 +142,7 @@ class Drawer:
         self.body = int(scene.model.jnt_bodyid[self.joint])
         self.stages = (("turn", "front", "insert", "grasp", "pull", "release", "back") if self.opening
                        else ("turn", "front", "push", "back"))
-        self.stage, self.in_stage, self.wanted = 0, 0, None
+        self.stage, self.in_stage, self.wanted, self.last_gap, self.gap_held, self.let_go_at = 0, 0, None, np.inf, None, None
 
     def done(self) -> bool:
         return self.stage >= len(self.stages)
@@ -179,15 +191,22 @@ class Drawer:
         elif name == "insert":
             target, grip = self.handle + self.approach * 0.005, self.preshape()
             reached = np.linalg.norm(target - eef) < 0.008
-        elif name in ("grasp", "release"):
-            target, grip = eef, (1.0 if name == "grasp" else -1.0)
-            reached = self.in_stage > 8
+        elif name == "grasp":  # until the fingers stop closing on the handle
+            target, grip = eef, 1.0
+            gap = self.scene.finger_gap()
+            reached = self.in_stage > 4 and abs(gap - self.last_gap) < 5e-4 or self.in_stage > 8
+            self.last_gap = gap
+        elif name == "release":
+            target, grip = eef, -1.0
+            self.gap_held = self.scene.finger_gap() if self.in_stage == 0 else self.gap_held
+            reached = let_go(self.scene.finger_gap(), self.gap_held, self.scene.open_gap(), self.in_stage) or self.in_stage > 8
         elif name in ("pull", "push"):
             target, grip = self.handle + self.out * (self.travel + 0.03) * (1 if self.opening else -1), 1.0
             reached = in_range
         else:  # back off, out of the way
             target = eef + (self.out * 0.1 if self.opening else np.array([0.0, 0.0, 0.1]))
-            reached = self.in_stage > 12
+            self.let_go_at = eef.copy() if self.in_stage == 0 else self.let_go_at
+            reached = self.in_stage > 12 or self.opening and (eef - self.let_go_at) @ self.out > BACK_OFF
         self.in_stage += 1
         if reached or self.in_stage > STAGE_LIMIT:
             self.stage, self.in_stage = self.stage + 1, 0

@@ -7,7 +7,9 @@ import numpy as np
 from corde_rl.tasks.libero.articulation import articulated_joint
 
 HAND_CLEAR = 0.05  # metres beyond an object's edge within which something above it blocks a hand coming down
-SPOT_DISTANCES = (0.12, 0.16, 0.20, 0.25)  # metres from the object's place to the free spots tried
+SPOT_DISTANCES = (0.08, 0.10, 0.12, 0.14, 0.16, 0.18, 0.20, 0.25)  # metres from the object's place to the free spots tried
+SPOT_CLEAR = 0.015  # metres a spot keeps the object's edge from other objects' hull corners
+BASE_CLEAR = 0.40  # metres (horizontally) a spot keeps from the arm's base
 TABLE_MARGIN = 0.08  # metres a spot keeps from the table's edge
 
 
@@ -51,23 +53,32 @@ def table_bounds(scene) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 def free_spot(scene, obj: str, *, avoid: np.ndarray, home: np.ndarray, rng: np.random.Generator) -> np.ndarray | None:
-    """A place on the table near ``obj`` where it stands clear of every other object, fixture and ``avoid`` [n, 3]
-    (what is to move there, an opened drawer) by a hand's breadth, no farther from ``home`` than it is now (the
-    arm reaches it): among the nearest such places, one at random. Its height is the object's bottom; None where
-    there is no such place."""
+    """A place on the table near ``obj`` where it stands clear of ``avoid`` [n, 3] (an opened drawer) by a hand's
+    breadth and of every other object and fixture by ``SPOT_CLEAR`` (its grasp there picks a clear side), no
+    farther from ``home`` than it is now (the arm reaches it) and not near the arm's base (a folded arm cannot lift
+    there): among the nearest such places, one at random. Its height is the object's bottom; None where there is
+    no such place."""
     centre, radius, hull = _footprint(scene, obj)
-    others = np.concatenate([scene.obstacle_points(obj), avoid])
-    others = others[others[:, 2] > hull[:, 2].min() + 0.005]  # standing on the table, not the table itself
-    angles = np.linspace(0.0, 2 * np.pi, 24, endpoint=False)
+    standing = hull[:, 2].min() + 0.005  # above the table, not the table itself
+    others, avoid = scene.obstacle_points(obj), np.asarray(avoid)
+    others, avoid = others[others[:, 2] > standing], avoid[avoid[:, 2] > standing]
+    angles = np.linspace(0.0, 2 * np.pi, 48, endpoint=False)
     spots = np.concatenate([centre[:2] + r * np.stack([np.cos(angles), np.sin(angles)], 1) for r in SPOT_DISTANCES])
-    gap = np.linalg.norm(spots[:, None] - others[None, :, :2], axis=-1).min(1) if len(others) else np.full(len(spots), np.inf)
-    ok = (gap > radius + HAND_CLEAR) & (np.linalg.norm(spots - home[:2], axis=1)
-                                         <= max(np.linalg.norm(centre[:2] - home[:2]), 0.25))
+
+    def gap(points):
+        return np.linalg.norm(spots[:, None] - points[None, :, :2], axis=-1).min(1) if len(points) else np.full(len(spots), np.inf)
+
+    base = scene.data.xpos[scene.model.body("robot0_base").id][:2]
+    ok = ((gap(avoid) > radius + HAND_CLEAR)
+          & (np.linalg.norm(spots - home[:2], axis=1) <= max(np.linalg.norm(centre[:2] - home[:2]), 0.25))
+          & (np.linalg.norm(spots - base, axis=1) >= BASE_CLEAR))
     bounds = table_bounds(scene)
     if bounds is not None:
         ok &= np.all((spots >= bounds[0]) & (spots <= bounds[1]), axis=1)
-    if not ok.any():
+    room = gap(others) - radius
+    if not (ok & (room >= 0)).any():
         return None
+    ok &= room >= min(SPOT_CLEAR, room[ok].max())  # in a crowded scene, the roomiest spot that touches nothing
     distance = np.linalg.norm(spots - centre[:2], axis=1)
     nearest = np.flatnonzero(ok & (distance <= distance[ok].min() + 0.04))
     return np.r_[spots[int(rng.choice(nearest))], hull[:, 2].min()]

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from corde_rl.tasks.base import NoDemonstrator
-from corde_rl.tasks.libero.articulation import Drawer, TurnKnob, is_shut
+from corde_rl.tasks.libero.articulation import Drawer, TurnKnob, drawer_top, is_shut
 from corde_rl.tasks.libero.clearing import free_spot, opened_points, overhung
 from corde_rl.tasks.libero.control import (FAR_OUT, STAGE_LIMIT, finger_axis, let_go, hold_orientation, RELEASE_LIMIT, orientation_error,
                                            path_clearance, towards, transit, yawed)
@@ -28,6 +28,8 @@ CENTRE_STEPS = 10  # steps a retreat spends at most centring the open hand over 
 RELEASE_GAP = 0.015  # the held object's bottom over the destination's top when it is let go (m)
 CARRY_GAP = 0.03  # the held object's bottom over the highest thing near its way when carried (m)
 SHARED_GAP = 0.02  # metres between objects placed side by side on one region (at their narrowest)
+BRISK_TURN = 0.8  # radians of turn left below which a brisk approach already moves
+BRISK_TOLERANCE = 1.8  # a brisk pick-and-place's factor on its hover and carry tolerances
 DEMO_DEFAULTS = {"speed": [0.7, 1.0], "hover": [0.06, 0.10], "offset": 0.006, "pause_prob": 0.01, "pause_max": 4,
                  "yaw_jitter": 0.1}
 
@@ -109,12 +111,13 @@ def with_openings(scene, plan: list[tuple[str, tuple]], *, home: np.ndarray, rng
     return out
 
 
-def make_primitive(scene, kind: str, *, args: tuple[str, ...], style: "Style", down: np.ndarray, home: np.ndarray):
+def make_primitive(scene, kind: str, *, args: tuple[str, ...], style: "Style", down: np.ndarray, home: np.ndarray,
+                   brisk: bool = False):
     """``kind``'s primitive on ``args``; ``down`` and ``home``: the gripper's orientation (pointing down) and
-    position at the episode's start."""
+    position at the episode's start; ``brisk``: the plan has a knob or drawer (it is long: looser tolerances)."""
     if kind == "pick_place":
         return PickPlace(scene, args[0], destination=args[1], style=style, down=down, home=home,
-                         offset=args[2] if len(args) > 2 else None)
+                         offset=args[2] if len(args) > 2 else None, brisk=brisk)
     kind_class = TurnKnob if kind in ("turnon", "turnoff") else Drawer
     return kind_class(scene, args[0], style=style, down=down, predicate=kind)
 
@@ -127,8 +130,10 @@ class PickPlace:
     holding = ("grasp", "lift", "carry", "lower")  # stages with the gripper closed (kept closed in a pause)
 
     def __init__(self, scene, obj: str, *, destination: str | np.ndarray, style: Style, down: np.ndarray,
-                 home: np.ndarray, offset: np.ndarray | None = None):
+                 home: np.ndarray, offset: np.ndarray | None = None, brisk: bool = False):
         self.scene, self.obj, self.dest, self.style, self.down, self.home = scene, obj, destination, style, down, home
+        self.brisk = brisk  # in a plan with a drawer or knob: looser tolerances, turns that overlap the way
+        self.tolerance = BRISK_TOLERANCE if brisk else 1.0
         self.dest_offset = np.zeros(3) if offset is None else np.asarray(offset, dtype=float)
         self.aside = not isinstance(destination, str)  # moved out of the way to a spot, not to a goal
         self.stage, self.timer, self.lift_z, self.in_stage, self.last_eef = 0, 0, None, 0, None
@@ -136,6 +141,7 @@ class PickPlace:
         self.chosen_at, self.backing, self.entry = None, None, None
         self.gap_open, self.gap_held, self.last_gap, self.regrasps = scene.open_gap(), None, np.inf, 0
         self.blocked = []  # rim spots (offsets from the object) whose descent a wall stopped
+        self.drawer_top = None if self.aside else drawer_top(scene, destination)
 
     def orientation(self, current_xyzw: np.ndarray) -> np.ndarray:
         """The gripper orientation this primitive holds, chosen from the object's shape and its neighbours at its
@@ -173,8 +179,11 @@ class PickPlace:
         return float(dest[2] + RELEASE_GAP + self.hanging(eef))
 
     def carry_z(self, eef: np.ndarray, obj: np.ndarray, dest: np.ndarray) -> float:
-        """The grip height to carry the object at: to a goal, 20 cm over the destination (over a basket's rim);
-        aside to a spot, only ``CARRY_GAP`` between its bottom and what stands near the way."""
+        """The grip height to carry the object at: to a goal, 20 cm over the destination (over a basket's rim); into
+        a drawer, and aside to a spot, only ``CARRY_GAP`` between its bottom and the drawer's walls or what stands
+        near the way."""
+        if self.drawer_top is not None:  # into an open drawer: just over its walls (20 cm over it is out of reach)
+            return max(eef[2] + 0.05, self.drawer_top + self.hanging(eef) + CARRY_GAP)
         if not self.aside:
             return max(eef[2] + 0.1, dest[2] + 0.2)
         clear = path_clearance(self.scene.obstacle_points(self.obj), obj, dest)
@@ -198,12 +207,12 @@ class PickPlace:
             hover = np.array([spot[0], spot[1], top + s.hover])
             if self.backing:  # far out and turned away: back toward the start first, turning only there
                 target = np.r_[self.home[:2], eef[2]]
-                self.backing = np.linalg.norm(self.home[:2] - eef[:2]) > FAR_OUT / 2
-            elif turn_left < 0.3:
+                self.backing = np.linalg.norm(self.home[:2] - eef[:2]) > FAR_OUT / (1 if self.brisk else 2)
+            elif turn_left < (BRISK_TURN if self.brisk else 0.3):
                 target = transit(eef, hover, self.scene.obstacle_points(self.obj), self.home)
             else:
                 target = eef
-            reached = np.linalg.norm(hover - eef) < 0.01 and turn_left < 0.05
+            reached = np.linalg.norm(hover - eef) < 0.01 * self.tolerance and turn_left < 0.05
         elif name == "descend":
             target = np.array([spot[0], spot[1], obj[2] + self.grasp.height])
             reached = np.linalg.norm(target - eef) < 0.008
@@ -211,14 +220,14 @@ class PickPlace:
             target, grip = eef, 1.0
             self.timer += 1
             gap = self.scene.finger_gap()
-            reached = self.timer > 8 and abs(gap - self.last_gap) < 5e-4 or self.timer > RELEASE_LIMIT
+            reached = self.timer > (5 if self.brisk else 8) and abs(gap - self.last_gap) < 5e-4 or self.timer > RELEASE_LIMIT
             self.last_gap = gap
         elif name == "lift":
             target, grip = np.array([eef[0], eef[1], self.lift_z]), 1.0
             reached = abs(target[2] - eef[2]) < 0.02
         elif name == "carry":
             target, grip = np.array([dest[0] + self.held[0], dest[1] + self.held[1], self.lift_z]), 1.0
-            reached = np.linalg.norm(target[:2] - eef[:2]) < 0.01
+            reached = np.linalg.norm(target[:2] - eef[:2]) < 0.01 * self.tolerance
         elif name == "lower":  # the object itself onto the destination, however it has slipped in the hand
             target, grip = np.array([eef[0] + dest[0] - obj[0], eef[1] + dest[1] - obj[1], self.release_z]), 1.0
             reached = abs(target[2] - eef[2]) < 0.01
@@ -262,7 +271,8 @@ def run_episode(scene, rng: np.random.Generator, *, max_steps: int, cfg: dict) -
     start = scene.robot_state()
     down, home = start[3:7].copy(), start[:3].copy()  # LIBERO's starts point the gripper down
     kinds = with_openings(scene, spread_on_shared(scene, primitives(scene.spec.goal)), home=home, rng=rng)
-    plan = [make_primitive(scene, kind, args=args, style=style, down=down, home=home) for kind, args in kinds]
+    plan = [make_primitive(scene, kind, args=args, style=style, down=down, home=home,
+                           brisk=any(k != "pick_place" for k, _ in kinds)) for kind, args in kinds]
     stage_names = [f"{kind} {stage}" for (kind, _), primitive in zip(kinds, plan) for stage in primitive.stages]
     features, actions, phases, states = [], [], [], []
     offset, pause = 0, 0

@@ -12,6 +12,7 @@ GRASP_WIDTH = 0.07  # the widest extent (m) the open fingers (8 cm apart) close 
 HAND_FOOTPRINTS = ((0.11, 0.04, 0.03), (0.055, 0.015, -0.02))
 CLEARANCE = 0.015   # metres the chosen footprints keep from every neighbour where possible
 RIM_INSET, RIM_DEPTH = 0.008, 0.02  # a rim grasp: in from the outer edge, down from the top (m)
+LOW_RIM = 0.5  # a rim grasp stays above this fraction of the object's height (a 2 cm plate's rim)
 GRASP_DEPTH = 0.05  # a centred grasp: this far below the top, or 40% of the height for a short object (m)
 PALM_REACH = 0.03  # a grasp at most this far below a thin top (the palm sits 3.5 cm above the grip site)
 THIN_TOP = 0.025  # metres: a top narrower than this every way is a neck the palm cannot press on
@@ -92,7 +93,8 @@ def choose_grasp(points: np.ndarray, obstacles: np.ndarray, *, centre: np.ndarra
         if handle is not None:
             return handle
         spots = along * ((rel @ along.T).max(0) - RIM_INSET)[:, None]
-        height, fits, widths = top - RIM_DEPTH, np.ones(len(angles), bool), np.zeros(len(angles))
+        height = max(top - RIM_DEPTH, bottom + LOW_RIM * (top - bottom))  # a plate: above the table, not on it
+        fits, widths = np.ones(len(angles), bool), np.zeros(len(angles))
         if len(blocked):
             free = np.linalg.norm(spots[:, None] - np.asarray(blocked)[None], axis=-1).min(1) > BLOCKED_RADIUS
             fits = free if free.any() else fits

@@ -182,7 +182,7 @@ class Drawer:
         low, high = sorted((self.target - 0.01, self.target + 0.01))
         in_range = low - 0.01 <= self.value() <= high + 0.01
         if name == "turn":
-            target = standoff + np.array([0.0, 0.0, 0.08 if self.opening else 0.12])
+            target = standoff + np.array([0.0, 0.0, 0.04 if self.opening else 0.12])
             reached = (np.linalg.norm(target - eef) < 0.02 and np.linalg.norm(
                 orientation_error(self.scene.robot_state()[3:7], self.wanted)) < 0.08)
         elif name == "front":

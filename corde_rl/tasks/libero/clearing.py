@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from corde_rl.tasks.libero.articulation import articulated_joint
+from corde_rl.tasks.libero.control import path_clearance
 
 HAND_CLEAR = 0.05  # metres beyond an object's edge within which something above it blocks a hand coming down
 SPOT_DISTANCES = (0.08, 0.10, 0.12, 0.14, 0.16, 0.18, 0.20, 0.25)  # metres from the object's place to the free spots tried
@@ -56,7 +57,7 @@ def free_spot(scene, obj: str, *, avoid: np.ndarray, home: np.ndarray, rng: np.r
     """A place on the table near ``obj`` where it stands clear of ``avoid`` [n, 3] (an opened drawer) by a hand's
     breadth and of every other object and fixture by ``SPOT_CLEAR`` (its grasp there picks a clear side), no
     farther from ``home`` than it is now (the arm reaches it) and not near the arm's base (a folded arm cannot lift
-    there): among the nearest such places, one at random. Its height is the object's bottom; None where there is
+    there): among the nearest such places, those whose way passes over the lowest neighbours, one at random. Its height is the object's bottom; None where there is
     no such place."""
     centre, radius, hull = _footprint(scene, obj)
     standing = hull[:, 2].min() + 0.005  # above the table, not the table itself
@@ -81,4 +82,6 @@ def free_spot(scene, obj: str, *, avoid: np.ndarray, home: np.ndarray, rng: np.r
     ok &= room >= min(SPOT_CLEAR, room[ok].max())  # in a crowded scene, the roomiest spot that touches nothing
     distance = np.linalg.norm(spots - centre[:2], axis=1)
     nearest = np.flatnonzero(ok & (distance <= distance[ok].min() + 0.04))
-    return np.r_[spots[int(rng.choice(nearest))], hull[:, 2].min()]
+    over = np.array([path_clearance(others, centre, np.r_[spots[i], centre[2]]) for i in nearest])
+    lowest = nearest[over <= over.min() + 0.01]  # of those, the ways over the lowest neighbours (a short lift)
+    return np.r_[spots[int(rng.choice(lowest))], hull[:, 2].min()]

@@ -28,6 +28,8 @@ CENTRE_STEPS = 10  # steps a retreat spends at most centring the open hand over 
 RELEASE_GAP = 0.015  # the held object's bottom over the destination's top when it is let go (m)
 CARRY_GAP = 0.03  # the held object's bottom over the highest thing near its way when carried (m)
 SHARED_GAP = 0.02  # metres between objects placed side by side on one region (at their narrowest)
+BRISK_SPEED = 0.9  # the slowest speed (of DEMO_DEFAULTS' range) a plan with a drawer or knob runs at
+BRISK_GAIN = 1.3  # a brisk pick-and-place's factor on the gain of its moves in free space
 BRISK_TURN = 0.8  # radians of turn left below which a brisk approach already moves
 BRISK_TOLERANCE = 1.8  # a brisk pick-and-place's factor on its hover and carry tolerances
 DEMO_DEFAULTS = {"speed": [0.7, 1.0], "hover": [0.06, 0.10], "offset": 0.006, "pause_prob": 0.01, "pause_max": 4,
@@ -260,7 +262,8 @@ class PickPlace:
                 self.lift_z = self.carry_z(eef, obj, dest)
                 self.held, self.release_z = eef[:2] - obj[:2], self.release_height(eef, obj, dest)
             self.stage, self.timer, self.in_stage = self.stage + 1, 0, 0
-        return towards(eef, target, s.gain), grip
+        fast = self.brisk and name in ("approach", "lift", "carry", "retreat")  # moves in free space
+        return towards(eef, target, s.gain * (BRISK_GAIN if fast else 1.0)), grip
 
 
 def run_episode(scene, rng: np.random.Generator, *, max_steps: int, cfg: dict) -> dict:
@@ -271,8 +274,11 @@ def run_episode(scene, rng: np.random.Generator, *, max_steps: int, cfg: dict) -
     start = scene.robot_state()
     down, home = start[3:7].copy(), start[:3].copy()  # LIBERO's starts point the gripper down
     kinds = with_openings(scene, spread_on_shared(scene, primitives(scene.spec.goal)), home=home, rng=rng)
+    brisk = any(kind != "pick_place" for kind, _ in kinds)
+    if brisk:  # a long plan: the fast end of the manners (a slow one runs out of the horizon)
+        style.gain = max(style.gain, 2.0 * BRISK_SPEED)
     plan = [make_primitive(scene, kind, args=args, style=style, down=down, home=home,
-                           brisk=any(k != "pick_place" for k, _ in kinds)) for kind, args in kinds]
+                           brisk=brisk) for kind, args in kinds]
     stage_names = [f"{kind} {stage}" for (kind, _), primitive in zip(kinds, plan) for stage in primitive.stages]
     features, actions, phases, states = [], [], [], []
     offset, pause = 0, 0

@@ -424,8 +424,47 @@ def test_an_object_the_open_drawer_would_cover_is_moved_aside_first():
     assert np.all(spot[:2] >= lower) and np.all(spot[:2] <= upper) and np.isclose(spot[2], hull[:, 2].min())
     assert np.linalg.norm(spot[:2] - home[:2]) <= max(np.linalg.norm(centre[:2] - home[:2]), 0.25)
     plan = with_openings(scene, primitives(spec.goal), home=home, rng=np.random.default_rng(0))
-    assert [k for k, _ in plan] == ["pick_place", "open", "pick_place"]
+    assert [k for k, _ in plan] == ["sweep", "open", "pick_place"]  # near enough to slide it there
     assert plan[0][1][0] == bowl and not isinstance(plan[0][1][1], str) and plan[2][1] == (bowl, region)
+    scene.close()
+
+
+def test_a_sweep_slides_the_object_to_its_spot_upright_and_refuses_what_it_cannot():
+    """The closed fingers push LIBERO-Goal's bowl along the table to the spot aside (within 3 cm, upright, clear of
+    where the drawer will open); a spot beyond ``SWEEP_MAX`` is refused, naming the object."""
+    import robosuite.utils.transform_utils as T
+
+    from corde_rl.tasks.libero.clearing import HAND_CLEAR, free_spot, opened_points
+    from corde_rl.tasks.libero.demonstrator import start_seed
+    from corde_rl.tasks.libero.sweeping import SWEEP_MAX, Sweep, sweep_start
+
+    spec = suite_tasks("libero_goal")[3]
+    scene = Scene(spec, entity_slots=ENTITY_SLOTS["libero_goal"], joint_slots=JOINT_SLOTS["libero_goal"])
+    scene.reset_sampled(start_seed(0, 3, 2))
+    region, bowl = "wooden_cabinet_1_top_region", "akita_black_bowl_1"
+    drawer = opened_points(scene, region)
+    home = scene.robot_state()[:3]
+    spot = free_spot(scene, bowl, avoid=drawer, home=home, rng=np.random.default_rng(0))
+    rng = np.random.default_rng(1)
+    sweep = Sweep(scene, bowl, spot=spot, style=Style.draw(rng, DEMO_DEFAULTS), down=scene.robot_state()[3:7].copy())
+    for _ in range(120):
+        if sweep.done():
+            break
+        state = scene.robot_state()
+        action = np.zeros(7)
+        action[3:6] = hold_orientation(state[3:7], sweep.orientation(state[3:7]))
+        action[:3], action[6] = sweep.act(state[:3])
+        scene.step(action)
+    centre, quat = scene.entity_pose(bowl)
+    assert sweep.done() and np.linalg.norm(centre[:2] - spot[:2]) < 0.03
+    assert T.quat2mat(quat)[2, 2] > np.cos(np.radians(10))  # upright
+    radius = np.linalg.norm(scene.entity_points(bowl)[:, :2] - centre[:2], axis=1).max()
+    above = drawer[drawer[:, 2] > centre[2]]
+    assert np.linalg.norm(above[:, :2] - centre[:2], axis=1).min() > radius + HAND_CLEAR - 0.02
+    far = np.r_[centre[:2] + np.array([SWEEP_MAX + 0.05, 0.0]), centre[2]]
+    assert sweep_start(scene, bowl, far) is None
+    with pytest.raises(ValueError, match=bowl):
+        Sweep(scene, bowl, spot=far, style=Style.draw(rng, DEMO_DEFAULTS), down=scene.robot_state()[3:7].copy())
     scene.close()
 
 

@@ -10,7 +10,7 @@ from corde_rl.tasks.libero.control import path_clearance
 HAND_CLEAR = 0.05  # metres beyond an object's edge within which something above it blocks a hand coming down
 SPOT_DISTANCES = (0.08, 0.10, 0.12, 0.14, 0.16, 0.18, 0.20, 0.25)  # metres from the object's place to the free spots tried
 SPOT_CLEAR = 0.015  # metres a spot keeps the object's edge from other objects' hull corners
-BASE_CLEAR = 0.40  # metres (horizontally) a spot keeps from the arm's base
+BASE_CLEAR = 0.45  # metres (horizontally) a spot keeps from the arm's base
 TABLE_MARGIN = 0.08  # metres a spot keeps from the table's edge
 
 

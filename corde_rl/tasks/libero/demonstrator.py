@@ -5,7 +5,8 @@ offsets and short hesitations. The stage index is kept as the step's ``phase`` (
 
 Primitives: pick and place (``On`` / ``In`` an object or region; grasps from ``grasping``), and in
 ``articulation`` a knob (``Turnon`` / ``Turnoff``) and a drawer (``Open`` / ``Close``, and an opening before a
-placement into a shut drawer). Any other goal (a hinged door) raises ``NoDemonstrator`` naming it.
+placement into a shut drawer, with the object it would cover first slid aside by ``sweeping`` or carried aside).
+Any other goal (a hinged door) raises ``NoDemonstrator`` naming it.
 """
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ from corde_rl.tasks.libero.clearing import free_spot, opened_points, overhung
 from corde_rl.tasks.libero.control import (FAR_OUT, STAGE_LIMIT, finger_axis, let_go, hold_orientation, RELEASE_LIMIT, orientation_error,
                                            path_clearance, towards, transit, yawed)
 from corde_rl.tasks.libero.grasping import choose_grasp, narrowest_width
+from corde_rl.tasks.libero.sweeping import Sweep, sweep_start
 
 PICK_PLACE_STAGES = ("approach", "descend", "grasp", "lift", "carry", "lower", "release", "retreat")
 EMPTY_GAP = 0.004  # metres: fingers closed nearer than this hold nothing
@@ -29,7 +31,7 @@ RELEASE_GAP = 0.015  # the held object's bottom over the destination's top when 
 CARRY_GAP = 0.03  # the held object's bottom over the highest thing near its way when carried (m)
 SHARED_GAP = 0.02  # metres between objects placed side by side on one region (at their narrowest)
 BRISK_SPEED = 0.9  # the slowest speed (of DEMO_DEFAULTS' range) a plan with a drawer or knob runs at
-BRISK_GAIN = 1.3  # a brisk pick-and-place's factor on the gain of its moves in free space
+BRISK_GAIN = 1.3  # a brisk pick-and-place's factor on the gain of its empty hand's moves in free space
 BRISK_TURN = 0.8  # radians of turn left below which a brisk approach already moves
 BRISK_TOLERANCE = 1.8  # a brisk pick-and-place's factor on its hover and carry tolerances
 DEMO_DEFAULTS = {"speed": [0.7, 1.0], "hover": [0.06, 0.10], "offset": 0.006, "pause_prob": 0.01, "pause_max": 4,
@@ -106,8 +108,8 @@ def with_openings(scene, plan: list[tuple[str, tuple]], *, home: np.ndarray, rng
             drawer = opened_points(scene, args[1])
             spot = free_spot(scene, args[0], avoid=drawer, home=home, rng=rng) if overhung(
                 scene, args[0], drawer) else None
-            if spot is not None:
-                out.append(("pick_place", (args[0], spot)))
+            if spot is not None:  # slid there where it can be, else carried
+                out.append(("sweep" if sweep_start(scene, args[0], spot) is not None else "pick_place", (args[0], spot)))
             out.append(("open", (args[1],)))
         out.append((kind, args))
     return out
@@ -120,6 +122,8 @@ def make_primitive(scene, kind: str, *, args: tuple[str, ...], style: "Style", d
     if kind == "pick_place":
         return PickPlace(scene, args[0], destination=args[1], style=style, down=down, home=home,
                          offset=args[2] if len(args) > 2 else None, brisk=brisk)
+    if kind == "sweep":
+        return Sweep(scene, args[0], spot=args[1], style=style, down=down)
     kind_class = TurnKnob if kind in ("turnon", "turnoff") else Drawer
     return kind_class(scene, args[0], style=style, down=down, predicate=kind)
 
@@ -262,7 +266,7 @@ class PickPlace:
                 self.lift_z = self.carry_z(eef, obj, dest)
                 self.held, self.release_z = eef[:2] - obj[:2], self.release_height(eef, obj, dest)
             self.stage, self.timer, self.in_stage = self.stage + 1, 0, 0
-        fast = self.brisk and name in ("approach", "lift", "carry", "retreat")  # moves in free space
+        fast = self.brisk and name in ("approach", "retreat")  # the empty hand's moves in free space
         return towards(eef, target, s.gain * (BRISK_GAIN if fast else 1.0)), grip
 
 
@@ -274,7 +278,7 @@ def run_episode(scene, rng: np.random.Generator, *, max_steps: int, cfg: dict) -
     start = scene.robot_state()
     down, home = start[3:7].copy(), start[:3].copy()  # LIBERO's starts point the gripper down
     kinds = with_openings(scene, spread_on_shared(scene, primitives(scene.spec.goal)), home=home, rng=rng)
-    brisk = any(kind != "pick_place" for kind, _ in kinds)
+    brisk = any(kind not in ("pick_place", "sweep") for kind, _ in kinds)
     if brisk:  # a long plan: the fast end of the manners (a slow one runs out of the horizon)
         style.gain = max(style.gain, 2.0 * BRISK_SPEED)
     plan = [make_primitive(scene, kind, args=args, style=style, down=down, home=home,

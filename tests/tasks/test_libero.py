@@ -429,6 +429,18 @@ def test_an_object_the_open_drawer_would_cover_is_moved_aside_first():
     scene.close()
 
 
+def drive(scene, primitive, *, max_steps: int) -> None:
+    """Steps ``scene`` with ``primitive`` alone until it is done or ``max_steps`` have passed."""
+    for _ in range(max_steps):
+        if primitive.done():
+            return
+        state = scene.robot_state()
+        action = np.zeros(7)
+        action[3:6] = hold_orientation(state[3:7], primitive.orientation(state[3:7]))
+        action[:3], action[6] = primitive.act(state[:3])
+        scene.step(action)
+
+
 def test_a_sweep_slides_the_object_to_its_spot_upright_and_refuses_what_it_cannot():
     """The closed fingers push LIBERO-Goal's bowl along the table to the spot aside (within 3 cm, upright, clear of
     where the drawer will open); a spot beyond ``SWEEP_MAX`` is refused, naming the object."""
@@ -447,14 +459,7 @@ def test_a_sweep_slides_the_object_to_its_spot_upright_and_refuses_what_it_canno
     spot = free_spot(scene, bowl, avoid=drawer, home=home, rng=np.random.default_rng(0))
     rng = np.random.default_rng(1)
     sweep = Sweep(scene, bowl, spot=spot, style=Style.draw(rng, DEMO_DEFAULTS), down=scene.robot_state()[3:7].copy())
-    for _ in range(120):
-        if sweep.done():
-            break
-        state = scene.robot_state()
-        action = np.zeros(7)
-        action[3:6] = hold_orientation(state[3:7], sweep.orientation(state[3:7]))
-        action[:3], action[6] = sweep.act(state[:3])
-        scene.step(action)
+    drive(scene, sweep, max_steps=120)
     centre, quat = scene.entity_pose(bowl)
     assert sweep.done() and np.linalg.norm(centre[:2] - spot[:2]) < 0.03
     assert T.quat2mat(quat)[2, 2] > np.cos(np.radians(10))  # upright
@@ -524,14 +529,7 @@ def test_a_hinged_door_is_pushed_shut_along_its_arc():
         style = Style.draw(np.random.default_rng(attempt), DEMO_DEFAULTS)
         door = HingedDoor(scene, "microwave_1", style=style, down=scene.robot_state()[3:7].copy())
         assert microwave.is_open(door.value()) and not microwave.is_close(door.value())
-        for _ in range(200):
-            if door.done():
-                break
-            state = scene.robot_state()
-            action = np.zeros(7)
-            action[3:6] = hold_orientation(state[3:7], door.orientation(state[3:7]))
-            action[:3], action[6] = door.act(state[:3])
-            scene.step(action)
+        drive(scene, door, max_steps=200)
         assert door.done() and microwave.is_close(door.value())
     with pytest.raises(ValueError, match="closing only"):
         HingedDoor(scene, "microwave_1", style=style, down=scene.robot_state()[3:7], predicate="open")

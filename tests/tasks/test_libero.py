@@ -365,6 +365,32 @@ def test_the_top_drawer_is_opened_and_the_bowl_put_inside_within_the_suites_hori
     scene.close()
 
 
+def test_the_bowl_is_put_in_the_bottom_drawer_and_the_drawer_pushed_shut():
+    """LIBERO-10 task 3 by LIBERO's own check within its horizon, from two starts that failed before: one where
+    the rim grasp on the bowl's far side carried the hand under the cabinet (the arm stretched, stalled), one where
+    the bowl, placed at the region's centre, jammed under the middle drawer. The bowl is held by its side toward
+    the drawer's front, and the push ends with the drawer in LIBERO's closed range."""
+    from corde_rl.tasks.libero.articulation import drawer_out
+    from corde_rl.tasks.libero.demonstrator import start_seed
+
+    spec = suite_tasks("libero_10")[3]
+    scene = Scene(spec, entity_slots=ENTITY_SLOTS["libero_10"], joint_slots=JOINT_SLOTS["libero_10"])
+    region = "white_cabinet_1_bottom_region"
+    grasps = []
+    original = PickPlace.orientation
+    for seed, k in ((0, 2), (2, 4)):
+        scene.reset_sampled(start_seed(seed, 3, k))
+        front = drawer_out(scene, region)
+        with pytest.MonkeyPatch.context() as patch:
+            patch.setattr(PickPlace, "orientation", lambda self, q: grasps.append(self.grasp) or original(self, q))
+            episode = run_episode(scene, np.random.default_rng([seed, 3, k]), max_steps=HORIZONS["libero_10"],
+                                  cfg=DEMO_DEFAULTS)
+        assert episode["success"], f"start {k}: ended in {episode['stage_names'][int(episode['phase'][-1])]}"
+        assert grasps[-1].rim and grasps[-1].offset @ front[:2] > 0.02
+        assert scene.goal_status() == [True, True]
+    scene.close()
+
+
 @pytest.mark.parametrize("task, primitive", [(7, "turnon"), (0, "open")])
 def test_scripted_articulation_succeeds(task, primitive):
     """LIBERO-Goal's knob (turn the stove on) and drawer (open the middle drawer): a scripted episode each, by

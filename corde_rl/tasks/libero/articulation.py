@@ -15,6 +15,8 @@ PUSH_STANDOFF = 0.05  # metres in front of a drawer's face the closed fingers go
 SLIDE = 2  # mujoco.mjtJoint.mjJNT_SLIDE
 PRESHAPE = 0.031  # fingers (m each) at which closing stops before a handle: they settle near 0.022 (it lags)
 HANDLE_TILT = 0.3  # radians the fingers point down as they reach a handle: the hand stays above what lies below
+PUSH_LEAN = 0.4  # radians a closing push leans the fingers into the drawer: the forearm stays off the cabinet
+PUSH_TURN_HEIGHT = 0.06  # metres over the stand-off a closing push turns at (higher, a far-out arm stretches)
 RANGES = {"turnon": "default_turnon_ranges", "turnoff": "default_turnoff_ranges", "open": "default_open_ranges",
           "close": "default_close_ranges"}
 
@@ -54,6 +56,15 @@ def drawer_top(scene, region: str) -> float | None:
     if scene.model.jnt_type[joint] != SLIDE:
         return None
     return float(scene.body_points(int(scene.model.jnt_bodyid[joint]))[:, 2].max())
+
+
+def drawer_out(scene, region: str) -> np.ndarray:
+    """The horizontal unit vector along which the drawer holding goal region ``region`` opens (out of its cabinet)."""
+    joint, opened = articulated_joint(scene, region, "open")
+    _, shut = articulated_joint(scene, region, "close")
+    body = int(scene.model.jnt_bodyid[joint])
+    axis = scene.data.xmat[body].reshape(3, 3) @ scene.model.jnt_axis[joint] * np.sign(opened - shut)
+    return np.r_[axis[:2], 0.0] / np.linalg.norm(axis[:2])
 
 
 class TurnKnob:
@@ -114,15 +125,16 @@ class TurnKnob:
         return towards(eef, target, s.gain), grip
 
 
-def facing(direction: np.ndarray, tilt: float) -> np.ndarray:
+def facing(direction: np.ndarray, tilt: float, *, level: bool = False, flip: bool = False) -> np.ndarray:
     """The gripper orientation (quaternion xyzw) pointing its fingers along the horizontal ``direction`` tipped
-    ``tilt`` radians down, closing them in the vertical plane through that direction."""
+    ``tilt`` radians down, closing them in the vertical plane through that direction (``level``: horizontally)."""
     import robosuite.utils.transform_utils as T
 
+    up = np.array([0.0, 0.0, 1.0])
     ahead = np.array([direction[0], direction[1], 0.0]) / np.linalg.norm(direction[:2])
-    z = ahead * np.cos(tilt) - np.array([0.0, 0.0, 1.0]) * np.sin(tilt)
-    y = np.array([0.0, 0.0, 1.0]) - z[2] * z
-    y /= np.linalg.norm(y)
+    z = ahead * np.cos(tilt) - up * np.sin(tilt)
+    y = np.cross(up, ahead) if level else up - z[2] * z
+    y /= np.linalg.norm(y) * (-1 if flip else 1)
     return T.mat2quat(np.stack([np.cross(y, z), y, z], 1)), z
 
 
@@ -154,7 +166,7 @@ class Drawer:
         """The gripper command that half-closes the fingers (what lies below a handle stays clear of them)."""
         return 1.0 if self.scene.robot_state()[7] > PRESHAPE else 0.0
 
-    def _plan(self) -> None:
+    def _plan(self, current_xyzw: np.ndarray) -> None:
         m, d = self.scene.model, self.scene.data
         axis = d.xmat[self.body].reshape(3, 3) @ m.jnt_axis[self.joint]
         self.out = axis * np.sign(self.target - self.value()) * (1 if self.opening else -1)  # out of the cabinet
@@ -162,16 +174,19 @@ class Drawer:
         reach = points @ self.out
         self.handle = points[reach > reach.max() - 0.012].mean(0)  # the handle (or the front) sticks out most
         self.travel = abs(self.target - self.value())
+        self.inward = np.sign(self.target - self.value())  # a closing push goes on to the middle of the shut range
         if self.opening:
             self.wanted, self.approach = facing(-self.out, HANDLE_TILT)
-        else:  # fingers down, closing along the front (the palm's long side parallel to it): a flat pusher
-            along_front = np.arctan2(self.out[1], self.out[0]) + np.pi / 2
-            self.wanted = yawed(self.down, (along_front - finger_axis(self.down) + np.pi / 2) % np.pi - np.pi / 2)
+        else:
+            # closed fingers pointing down, leant into the drawer, closing along its front (a flat pusher)
+            options = [facing(-self.out, np.pi / 2 - PUSH_LEAN, level=True, flip=flip)[0] for flip in (False, True)]
+            self.wanted = max(options, key=lambda q: abs(float(q @ current_xyzw)))  # the smaller turn,
+            self.wanted = self.wanted * np.sign(float(self.wanted @ current_xyzw))  # and the short way round
             self.approach = np.array([0.0, 0.0, -1.0])
 
     def orientation(self, current_xyzw: np.ndarray) -> np.ndarray:
         if self.wanted is None:
-            self._plan()
+            self._plan(current_xyzw)
         return self.wanted
 
     def act(self, eef: np.ndarray) -> tuple[np.ndarray, float]:
@@ -182,7 +197,7 @@ class Drawer:
         low, high = sorted((self.target - 0.01, self.target + 0.01))
         in_range = low - 0.01 <= self.value() <= high + 0.01
         if name == "turn":
-            target = standoff + np.array([0.0, 0.0, 0.04 if self.opening else 0.12])
+            target = standoff + np.array([0.0, 0.0, 0.04 if self.opening else PUSH_TURN_HEIGHT])
             reached = (np.linalg.norm(target - eef) < 0.02 and np.linalg.norm(
                 orientation_error(self.scene.robot_state()[3:7], self.wanted)) < 0.08)
         elif name == "front":
@@ -202,7 +217,7 @@ class Drawer:
             reached = let_go(self.scene.finger_gap(), self.gap_held, self.scene.open_gap(), self.in_stage) or self.in_stage > 8
         elif name in ("pull", "push"):
             target, grip = self.handle + self.out * (self.travel + 0.03) * (1 if self.opening else -1), 1.0
-            reached = in_range
+            reached = in_range if self.opening else (self.value() - self.target) * self.inward >= 0  # its range is narrow
         else:  # back off, out of the way
             target = eef + (self.out * 0.1 if self.opening else np.array([0.0, 0.0, 0.1]))
             self.let_go_at = eef.copy() if self.in_stage == 0 else self.let_go_at

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from corde_rl.tasks.base import NoDemonstrator
-from corde_rl.tasks.libero.articulation import Drawer, TurnKnob, drawer_top, is_shut
+from corde_rl.tasks.libero.articulation import Drawer, TurnKnob, drawer_out, drawer_top, is_shut
 from corde_rl.tasks.libero.clearing import free_spot, opened_points, overhung
 from corde_rl.tasks.libero.control import (FAR_OUT, STAGE_LIMIT, finger_axis, let_go, hold_orientation, RELEASE_LIMIT, orientation_error,
                                            path_clearance, towards, transit, yawed)
@@ -29,6 +29,7 @@ HIGH_STALL = 0.02  # metres above its grip height at which a rim grasp's stopped
 CENTRE_STEPS = 10  # steps a retreat spends at most centring the open hand over what it let go
 RELEASE_GAP = 0.015  # the held object's bottom over the destination's top when it is let go (m)
 CARRY_GAP = 0.03  # the held object's bottom over the highest thing near its way when carried (m)
+SHUT_FORWARD = 0.03  # metres toward its front of a drawer's region centre an object goes, in a drawer shut after
 SHARED_GAP = 0.02  # metres between objects placed side by side on one region (at their narrowest)
 BRISK_SPEED = 0.9  # the slowest speed (of DEMO_DEFAULTS' range) a plan with a drawer or knob runs at
 BRISK_GAIN = 1.3  # a brisk pick-and-place's factor on the gain of its empty hand's moves in free space
@@ -116,12 +117,13 @@ def with_openings(scene, plan: list[tuple[str, tuple]], *, home: np.ndarray, rng
 
 
 def make_primitive(scene, kind: str, *, args: tuple[str, ...], style: "Style", down: np.ndarray, home: np.ndarray,
-                   brisk: bool = False):
+                   brisk: bool = False, shut: frozenset = frozenset()):
     """``kind``'s primitive on ``args``; ``down`` and ``home``: the gripper's orientation (pointing down) and
-    position at the episode's start; ``brisk``: the plan has a knob or drawer (it is long: looser tolerances)."""
+    position at the episode's start; ``brisk``: the plan has a knob or drawer (it is long: looser tolerances);
+    ``shut``: the goal entities the plan closes."""
     if kind == "pick_place":
         return PickPlace(scene, args[0], destination=args[1], style=style, down=down, home=home,
-                         offset=args[2] if len(args) > 2 else None, brisk=brisk)
+                         offset=args[2] if len(args) > 2 else None, brisk=brisk, shut_after=args[1] in shut)
     if kind == "sweep":
         return Sweep(scene, args[0], spot=args[1], style=style, down=down)
     kind_class = TurnKnob if kind in ("turnon", "turnoff") else Drawer
@@ -136,8 +138,9 @@ class PickPlace:
     holding = ("grasp", "lift", "carry", "lower")  # stages with the gripper closed (kept closed in a pause)
 
     def __init__(self, scene, obj: str, *, destination: str | np.ndarray, style: Style, down: np.ndarray,
-                 home: np.ndarray, offset: np.ndarray | None = None, brisk: bool = False):
+                 home: np.ndarray, offset: np.ndarray | None = None, brisk: bool = False, shut_after: bool = False):
         self.scene, self.obj, self.dest, self.style, self.down, self.home = scene, obj, destination, style, down, home
+        self.shut_after = shut_after  # the destination is a drawer the plan closes afterwards
         self.brisk = brisk  # in a plan with a drawer or knob: looser tolerances, turns that overlap the way
         self.tolerance = BRISK_TOLERANCE if brisk else 1.0
         self.dest_offset = np.zeros(3) if offset is None else np.asarray(offset, dtype=float)
@@ -148,6 +151,7 @@ class PickPlace:
         self.gap_open, self.gap_held, self.last_gap, self.regrasps = scene.open_gap(), None, np.inf, 0
         self.blocked = []  # rim spots (offsets from the object) whose descent a wall stopped
         self.drawer_top = None if self.aside else drawer_top(scene, destination)
+        self.front = drawer_out(scene, destination) if shut_after and self.drawer_top is not None else None
 
     def orientation(self, current_xyzw: np.ndarray) -> np.ndarray:
         """The gripper orientation this primitive holds, chosen from the object's shape and its neighbours at its
@@ -160,7 +164,8 @@ class PickPlace:
             self.top_z = points[:, 2].max() - centre[2]
             self.grasp = choose_grasp(points, self.scene.obstacle_points(self.obj), centre=centre + self.style.offset,
                                       finger_axis=finger_axis(self.down), rng=self.style.rng,
-                                      parts=self.scene.entity_parts(self.obj), blocked=self.blocked)
+                                      parts=self.scene.entity_parts(self.obj), blocked=self.blocked,
+                                      near=self.near_side())
             jitter = self.style.yaw_jitter
             self.wanted = yawed(self.down, self.grasp.turn + float(self.style.rng.uniform(-jitter, jitter)))
         if self.backing is None:  # a large turn far out (after a drawer) twists a stretched arm: it waits
@@ -169,12 +174,20 @@ class PickPlace:
             self.entry = current_xyzw.copy()
         return self.entry if self.backing else self.wanted
 
+    def near_side(self) -> np.ndarray | None:
+        """Into a drawer the plan shuts after: the direction it opens in, the side a rim grasp holds (a hand on the
+        object's far side runs into the cabinet above the drawer)."""
+        return None if self.front is None else self.front[:2]
+
     def done(self) -> bool:
         return self.stage >= len(self.stages)
 
     def destination(self) -> np.ndarray:
         """Where the object goes: a goal object's or region's position, or a spot on the table."""
-        return self.dest if self.aside else self.scene.entity_pose(self.dest)[0] + self.dest_offset
+        if self.aside:
+            return self.dest
+        forward = 0.0 if self.front is None else SHUT_FORWARD * self.front  # clear of the cabinet over the drawer
+        return self.scene.entity_pose(self.dest)[0] + self.dest_offset + forward
 
     def release_height(self, eef: np.ndarray, obj: np.ndarray, dest: np.ndarray) -> float:
         """The grip height at which the held object's bottom is just above the destination (an object's top,
@@ -281,8 +294,9 @@ def run_episode(scene, rng: np.random.Generator, *, max_steps: int, cfg: dict) -
     brisk = any(kind not in ("pick_place", "sweep") for kind, _ in kinds)
     if brisk:  # a long plan: the fast end of the manners (a slow one runs out of the horizon)
         style.gain = max(style.gain, 2.0 * BRISK_SPEED)
-    plan = [make_primitive(scene, kind, args=args, style=style, down=down, home=home,
-                           brisk=brisk) for kind, args in kinds]
+    shut = frozenset(args[0] for kind, args in kinds if kind == "close")
+    plan = [make_primitive(scene, kind, args=args, style=style, down=down, home=home, brisk=brisk, shut=shut)
+            for kind, args in kinds]
     stage_names = [f"{kind} {stage}" for (kind, _), primitive in zip(kinds, plan) for stage in primitive.stages]
     features, actions, phases, states = [], [], [], []
     offset, pause = 0, 0

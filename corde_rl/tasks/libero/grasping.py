@@ -66,7 +66,7 @@ def handle_grasp(parts: list[np.ndarray], *, centre: np.ndarray, finger_axis: fl
 
 def choose_grasp(points: np.ndarray, obstacles: np.ndarray, *, centre: np.ndarray, finger_axis: float,
                  rng: np.random.Generator, parts: list[np.ndarray] | None = None,
-                 blocked: list[np.ndarray] = ()) -> Grasp:
+                 blocked: list[np.ndarray] = (), near: np.ndarray | None = None) -> Grasp:
     """A grasp of an object with hull corners ``points`` [n, 3] at ``centre`` among ``obstacles`` [m, 3] (the
     other objects' corners). An object the fingers close across is grasped at its centre, across a side it
     fits; a wider one (a bowl) by its rim, closing across the wall. Of the closing directions, those whose hand
@@ -95,6 +95,8 @@ def choose_grasp(points: np.ndarray, obstacles: np.ndarray, *, centre: np.ndarra
         spots = along * ((rel @ along.T).max(0) - RIM_INSET)[:, None]
         height = max(top - RIM_DEPTH, bottom + LOW_RIM * (top - bottom))  # a plate: above the table, not on it
         fits, widths = np.ones(len(angles), bool), np.zeros(len(angles))
+        if near is not None and (spots @ near >= 0).any():  # the rim's side toward ``near`` (a unit vector)
+            fits &= spots @ near >= 0
         if len(blocked):
             free = np.linalg.norm(spots[:, None] - np.asarray(blocked)[None], axis=-1).min(1) > BLOCKED_RADIUS
             fits = free if free.any() else fits

@@ -407,14 +407,47 @@ def test_scripted_articulation_succeeds(task, primitive):
 
 
 def test_a_goal_without_a_primitive_is_named():
-    """LIBERO-10's microwave door is hinged: no scripted primitive yet, and the error says so."""
+    """A goal predicate no primitive scripts raises ``NoDemonstrator`` naming it; so does a handle that does not
+    face out of the cavity it should go into (the hand would have to reach in past the object)."""
     from corde_rl.tasks.base import NoDemonstrator
+    from corde_rl.tasks.libero.demonstrator import primitives
+    from corde_rl.tasks.libero.inserting import HandleInsert, inward
 
+    with pytest.raises(NoDemonstrator, match="stack"):
+        primitives([("stack", "a_1", "b_1")])
     spec = suite_tasks("libero_10")[9]
     scene = Scene(spec, entity_slots=ENTITY_SLOTS["libero_10"], joint_slots=JOINT_SLOTS["libero_10"])
     scene.reset_sampled(0)
-    with pytest.raises(NoDemonstrator, match="hinged door"):
-        run_episode(scene, np.random.default_rng(0), max_steps=5, cfg=DEMO_DEFAULTS)
+    style = Style.draw(np.random.default_rng(0), DEMO_DEFAULTS)
+    with pytest.MonkeyPatch.context() as patch:  # the mug as if turned about: its handle toward the cavity
+        patch.setattr("corde_rl.tasks.libero.inserting.inward", lambda *a: -inward(*a))
+        with pytest.raises(NoDemonstrator, match="handle does not face out"):
+            HandleInsert(scene, "white_yellow_mug_1", region="microwave_1_heating_region", style=style,
+                         down=scene.robot_state()[3:7])
+    scene.close()
+
+
+def test_the_mug_goes_into_the_microwave_by_its_handle_and_the_door_is_shut():
+    """LIBERO-10 task 9 by LIBERO's own check within its horizon from two starts: the mug, taken by its handle with
+    the fingers pointing into the cavity, ends inside the heating region, and the hand never enters the cavity
+    above the mug (the fingertips stay short of the region's centre)."""
+    from corde_rl.tasks.libero.demonstrator import start_seed
+    from corde_rl.tasks.libero.inserting import HandleInsert
+
+    spec = suite_tasks("libero_10")[9]
+    scene = Scene(spec, entity_slots=ENTITY_SLOTS["libero_10"], joint_slots=JOINT_SLOTS["libero_10"])
+    deepest = []
+    original = HandleInsert.act
+    for k in (0, 1):
+        scene.reset_sampled(start_seed(0, 9, k))
+        region = scene.entity_pose("microwave_1_heating_region")[0]
+        with pytest.MonkeyPatch.context() as patch:
+            patch.setattr(HandleInsert, "act", lambda self, eef: deepest.append((eef - region) @ self.way_in) or
+                          original(self, eef))
+            episode = run_episode(scene, np.random.default_rng([0, 9, k]), max_steps=HORIZONS["libero_10"],
+                                  cfg=DEMO_DEFAULTS)
+        assert episode["success"], f"start {k}: ended in {episode['stage_names'][int(episode['phase'][-1])]}"
+        assert scene.goal_status() == [True, True] and max(deepest) < -0.05
     scene.close()
 
 

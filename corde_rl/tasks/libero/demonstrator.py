@@ -5,8 +5,9 @@ offsets and short hesitations. The stage index is kept as the step's ``phase`` (
 
 Primitives: pick and place (``On`` / ``In`` an object or region; grasps from ``grasping``), and in
 ``articulation`` a knob (``Turnon`` / ``Turnoff``) and a drawer (``Open`` / ``Close``, and an opening before a
-placement into a shut drawer, with the object it would cover first slid aside by ``sweeping`` or carried aside).
-Any other goal (a hinged door) raises ``NoDemonstrator`` naming it.
+placement into a shut drawer, with the object it would cover first slid aside by ``sweeping`` or carried aside);
+``In`` a cavity behind a hinged door by the object's handle (``inserting``) and that door's ``Close``
+(``hinged``). Any other goal (opening a hinged door, an unknown predicate) raises ``NoDemonstrator`` naming it.
 """
 from __future__ import annotations
 
@@ -20,6 +21,8 @@ from corde_rl.tasks.libero.clearing import free_spot, opened_points, overhung
 from corde_rl.tasks.libero.control import (FAR_OUT, STAGE_LIMIT, finger_axis, let_go, hold_orientation, RELEASE_LIMIT, orientation_error,
                                            path_clearance, towards, transit, yawed)
 from corde_rl.tasks.libero.grasping import choose_grasp, narrowest_width
+from corde_rl.tasks.libero.hinged import HingedDoor
+from corde_rl.tasks.libero.inserting import HandleInsert, door_of
 from corde_rl.tasks.libero.sweeping import Sweep, sweep_start
 
 PICK_PLACE_STAGES = ("approach", "descend", "grasp", "lift", "carry", "lower", "release", "retreat")
@@ -121,6 +124,10 @@ def make_primitive(scene, kind: str, *, args: tuple[str, ...], style: "Style", d
     """``kind``'s primitive on ``args``; ``down`` and ``home``: the gripper's orientation (pointing down) and
     position at the episode's start; ``brisk``: the plan has a knob or drawer (it is long: looser tolerances);
     ``shut``: the goal entities the plan closes."""
+    if kind == "pick_place" and isinstance(args[1], str) and door_of(scene, args[1]) is not None:
+        return HandleInsert(scene, args[0], region=args[1], style=style, down=down)
+    if kind == "close" and door_of(scene, args[0]) is not None:
+        return HingedDoor(scene, args[0], style=style, down=down)
     if kind == "pick_place":
         return PickPlace(scene, args[0], destination=args[1], style=style, down=down, home=home,
                          offset=args[2] if len(args) > 2 else None, brisk=brisk, shut_after=args[1] in shut)

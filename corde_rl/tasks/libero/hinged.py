@@ -1,10 +1,7 @@
-"""Closing a hinged door (LIBERO-10's microwave): the closed fingers, pointing down with the palm along the door,
-come down beside its free half and push it along its arc about the hinge until the joint is in the closed range.
-
-Not yet a step of the demonstrator's plans: the microwave task's other step, the mug into the microwave, has no
-primitive (the hand is wider than the cavity), so ``demonstrator.make_primitive`` still names the goal
-unscripted. ``tests/tasks/test_libero.py`` checks the closing on its own.
-"""
+"""Closing a hinged door (LIBERO-10's microwave): the closed fingers rise over the door, turn to point down with
+the palm along it, come down beside its free half and push it along its arc about the hinge until the joint is in
+the middle of the closed range (LIBERO's is 5 mm wide). The last step of a plan that first puts an object inside
+(``inserting.HandleInsert``)."""
 from __future__ import annotations
 
 import numpy as np
@@ -22,8 +19,8 @@ LEAD = 0.04  # metres ahead of the door's push point the hand is driven (it keep
 class HingedDoor:
     """``close``: above the stand-off, down beside the door, push along the arc, rise."""
 
-    stages = ("above", "down", "push", "rise")
-    holding = ("above", "down", "push", "rise")  # the fingers stay closed: a flat pusher
+    stages = ("up", "above", "down", "push", "rise")
+    holding = stages  # the fingers stay closed: a flat pusher
 
     def __init__(self, scene, fixture: str, *, style, down: np.ndarray, predicate: str = "close"):
         if predicate != "close":
@@ -33,7 +30,8 @@ class HingedDoor:
         if scene.model.jnt_type[self.joint] != HINGE:
             raise ValueError(f"LIBERO goal (close {fixture}): its joint is not a hinge")
         self.body = int(scene.model.jnt_bodyid[self.joint])
-        self.stage, self.in_stage, self.wanted = 0, 0, None
+        self.inward = np.sign(self.target - self.value())  # the push goes on to the middle of the closed range
+        self.stage, self.in_stage, self.wanted, self.entry = 0, 0, None, None
 
     def done(self) -> bool:
         return self.stage >= len(self.stages)
@@ -42,7 +40,7 @@ class HingedDoor:
         return float(self.scene.data.qpos[self.scene.model.jnt_qposadr[self.joint]])
 
     def closed(self) -> bool:
-        return abs(self.value() - self.target) < 0.05
+        return (self.value() - self.target) * self.inward >= 0
 
     def geometry(self) -> tuple[np.ndarray, np.ndarray, float]:
         """(the push point on the door now, the horizontal direction it moves in as the door closes, the door's
@@ -61,6 +59,10 @@ class HingedDoor:
         return push, ahead / np.linalg.norm(ahead), float(high)
 
     def orientation(self, current_xyzw: np.ndarray) -> np.ndarray:
+        if self.entry is None:
+            self.entry = current_xyzw.copy()
+        if self.stages[min(self.stage, len(self.stages) - 1)] == "up":  # turning first swings the hand into the door
+            return self.entry
         if self.wanted is None:  # fingers closing along the door's face: the palm's long side flat against it
             _, ahead, _ = self.geometry()
             along_face = np.arctan2(ahead[1], ahead[0]) + np.pi / 2
@@ -71,7 +73,10 @@ class HingedDoor:
         name = self.stages[self.stage]
         push, ahead, top = self.geometry()
         behind = push - ahead * STANDOFF
-        if name == "above":
+        if name == "up":  # straight up first: a hand beside the open door (after putting something in) clears it
+            target = np.r_[eef[:2], top + self.style.hover]
+            reached = eef[2] > top + self.style.hover - 0.02
+        elif name == "above":
             target = np.r_[behind[:2], top + self.style.hover]
             reached = np.linalg.norm(target - eef) < 0.02
         elif name == "down":

@@ -342,6 +342,18 @@ def test_objects_on_a_fixture_region_start_where_the_fixed_starts_put_them():
     scene.close()
 
 
+def recorded_episode(scene, suite: str, task: int, seed: int, k: int, cls, method: str, record) -> dict:
+    """One scripted episode from the scene's current start (sampled start ``k``) with ``cls.method`` wrapped to
+    hand its arguments to ``record`` first; asserts LIBERO's check passed within the suite's horizon."""
+    original = getattr(cls, method)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(cls, method, lambda self, *a: record(self, *a) or original(self, *a))
+        episode = run_episode(scene, np.random.default_rng([seed, task, k]), max_steps=HORIZONS[suite],
+                              cfg=DEMO_DEFAULTS)
+    assert episode["success"], f"start {k}: ended in {episode['stage_names'][int(episode['phase'][-1])]}"
+    return episode
+
+
 def test_the_top_drawer_is_opened_and_the_bowl_put_inside_within_the_suites_horizon():
     """LIBERO-Goal task 3 (move the bowl from under the drawer, open it, put the bowl in) by LIBERO's own check
     within LIBERO-Goal's 300 steps, carried into the drawer just over its walls, not 20 cm over its floor."""
@@ -356,11 +368,8 @@ def test_the_top_drawer_is_opened_and_the_bowl_put_inside_within_the_suites_hori
         scene.reset_sampled(start_seed(0, 3, k))
         top = drawer_top(scene, "wooden_cabinet_1_top_region")
         floor = scene.entity_pose("wooden_cabinet_1_top_region")[0][2]
-        with pytest.MonkeyPatch.context() as patch:
-            patch.setattr(PickPlace, "carry_z", lambda self, *a: carried.append(original(self, *a)) or carried[-1])
-            episode = run_episode(scene, np.random.default_rng([0, 3, k]), max_steps=HORIZONS["libero_goal"],
-                                  cfg=DEMO_DEFAULTS)
-        assert episode["success"], f"start {k}: ended in {episode['stage_names'][int(episode['phase'][-1])]}"
+        recorded_episode(scene, "libero_goal", 3, 0, k, PickPlace, "carry_z",
+                         lambda self, *a: carried.append(original(self, *a)))
         assert top + 0.03 < carried[-1] < floor + 0.2
     scene.close()
 
@@ -377,15 +386,10 @@ def test_the_bowl_is_put_in_the_bottom_drawer_and_the_drawer_pushed_shut():
     scene = Scene(spec, entity_slots=ENTITY_SLOTS["libero_10"], joint_slots=JOINT_SLOTS["libero_10"])
     region = "white_cabinet_1_bottom_region"
     grasps = []
-    original = PickPlace.orientation
     for seed, k in ((0, 2), (2, 4)):
         scene.reset_sampled(start_seed(seed, 3, k))
         front = drawer_out(scene, region)
-        with pytest.MonkeyPatch.context() as patch:
-            patch.setattr(PickPlace, "orientation", lambda self, q: grasps.append(self.grasp) or original(self, q))
-            episode = run_episode(scene, np.random.default_rng([seed, 3, k]), max_steps=HORIZONS["libero_10"],
-                                  cfg=DEMO_DEFAULTS)
-        assert episode["success"], f"start {k}: ended in {episode['stage_names'][int(episode['phase'][-1])]}"
+        recorded_episode(scene, "libero_10", 3, seed, k, PickPlace, "act", lambda self, eef: grasps.append(self.grasp))
         assert grasps[-1].rim and grasps[-1].offset @ front[:2] > 0.02
         assert scene.goal_status() == [True, True]
     scene.close()
@@ -437,16 +441,11 @@ def test_the_mug_goes_into_the_microwave_by_its_handle_and_the_door_is_shut():
     spec = suite_tasks("libero_10")[9]
     scene = Scene(spec, entity_slots=ENTITY_SLOTS["libero_10"], joint_slots=JOINT_SLOTS["libero_10"])
     deepest = []
-    original = HandleInsert.act
     for k in (0, 1):
         scene.reset_sampled(start_seed(0, 9, k))
         region = scene.entity_pose("microwave_1_heating_region")[0]
-        with pytest.MonkeyPatch.context() as patch:
-            patch.setattr(HandleInsert, "act", lambda self, eef: deepest.append((eef - region) @ self.way_in) or
-                          original(self, eef))
-            episode = run_episode(scene, np.random.default_rng([0, 9, k]), max_steps=HORIZONS["libero_10"],
-                                  cfg=DEMO_DEFAULTS)
-        assert episode["success"], f"start {k}: ended in {episode['stage_names'][int(episode['phase'][-1])]}"
+        recorded_episode(scene, "libero_10", 9, 0, k, HandleInsert, "act",
+                         lambda self, eef: deepest.append((eef - region) @ self.way_in))
         assert scene.goal_status() == [True, True] and max(deepest) < -0.05
     scene.close()
 

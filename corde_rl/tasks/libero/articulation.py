@@ -7,7 +7,8 @@ from __future__ import annotations
 import numpy as np
 
 from corde_rl.tasks.base import NoDemonstrator
-from corde_rl.tasks.libero.control import STAGE_LIMIT, finger_axis, let_go, orientation_error, towards, yawed
+from corde_rl.tasks.libero.control import (STAGE_LIMIT, finger_axis, let_go, nearest_turn, orientation_error, towards,
+                                           yawed)
 from corde_rl.tasks.libero.grasping import choose_grasp
 
 BACK_OFF = 0.06  # metres out from the handle an opening backs off before the next primitive
@@ -180,8 +181,7 @@ class Drawer:
         else:
             # closed fingers pointing down, leant into the drawer, closing along its front (a flat pusher)
             options = [facing(-self.out, np.pi / 2 - PUSH_LEAN, level=True, flip=flip)[0] for flip in (False, True)]
-            self.wanted = max(options, key=lambda q: abs(float(q @ current_xyzw)))  # the smaller turn,
-            self.wanted = self.wanted * np.sign(float(self.wanted @ current_xyzw))  # and the short way round
+            self.wanted = nearest_turn(options, current_xyzw)
             self.approach = np.array([0.0, 0.0, -1.0])
 
     def orientation(self, current_xyzw: np.ndarray) -> np.ndarray:

@@ -58,6 +58,13 @@ def orientation_error(current_xyzw: np.ndarray, wanted_xyzw: np.ndarray) -> np.n
     return T.quat2axisangle(T.quat_multiply(wanted_xyzw, T.quat_inverse(current_xyzw)))
 
 
+def nearest_turn(options: list[np.ndarray], current_xyzw: np.ndarray) -> np.ndarray:
+    """Of ``options`` (quaternions xyzw), the one the smallest turn from ``current_xyzw`` reaches, signed so that
+    ``orientation_error`` turns the short way round (a quaternion and its negative are one orientation)."""
+    best = max(options, key=lambda q: abs(float(q @ current_xyzw)))
+    return best * np.sign(float(best @ current_xyzw))
+
+
 def hold_orientation(current_xyzw: np.ndarray, wanted_xyzw: np.ndarray) -> np.ndarray:
     return np.clip(orientation_error(current_xyzw, wanted_xyzw) / ROT_SCALE, -1.0, 1.0)
 

@@ -8,7 +8,7 @@ import numpy as np
 
 from corde_rl.tasks.base import NoDemonstrator
 from corde_rl.tasks.libero.articulation import facing
-from corde_rl.tasks.libero.control import STAGE_LIMIT, let_go, orientation_error, towards
+from corde_rl.tasks.libero.control import STAGE_LIMIT, let_go, nearest_turn, orientation_error, towards
 
 HINGE = 3  # mujoco.mjtJoint.mjJNT_HINGE
 DOOR_SPAN = 0.15  # metres: a hinged body at least this wide is a door (a stove's knob is about 0.1)
@@ -88,11 +88,9 @@ class HandleInsert:
 
     def orientation(self, current_xyzw: np.ndarray) -> np.ndarray:
         if self.wanted is None:  # the smaller turn, the short way round
-            self.wanted = max(self.options, key=lambda q: abs(float(q @ current_xyzw)))
-            self.wanted = self.wanted * np.sign(float(self.wanted @ current_xyzw))
-            options = [facing(self.pointing_in, self.tilt, level=True, flip=flip)[0] for flip in (False, True)]
-            self.inserting = max(options, key=lambda q: abs(float(q @ self.wanted)))
-            self.inserting = self.inserting * np.sign(float(self.inserting @ self.wanted))
+            self.wanted = nearest_turn(self.options, current_xyzw)
+            self.inserting = nearest_turn([facing(self.pointing_in, self.tilt, level=True, flip=flip)[0]
+                                           for flip in (False, True)], self.wanted)
         return self.inserting if self.stages[min(self.stage, len(self.stages) - 1)] in ("before", "insert") else self.wanted
 
     def act(self, eef: np.ndarray) -> tuple[np.ndarray, float]:

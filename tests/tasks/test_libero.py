@@ -535,8 +535,8 @@ def test_a_knob_is_turned_first_and_objects_sharing_a_region_are_placed_side_by_
     """LIBERO-10 "put both moka pots on the stove" (and turn it on): the knob first, before the pots stand by it;
     the two pots get places along the burner's longer side, symmetric about its centre, their narrowest widths
     and a gap apart (or 1.8 times the region's half-size where that is less), inside the region LIBERO's check
-    accepts."""
-    from corde_rl.tasks.libero.demonstrator import SHARED_GAP, primitives, spread_on_shared
+    accepts. In a basket (LIBERO-10 task 1) they are closer: the open fingers stay inside its walls."""
+    from corde_rl.tasks.libero.demonstrator import FINGER_REACH, SHARED_GAP, primitives, spread_on_shared
     from corde_rl.tasks.libero.grasping import narrowest_width
 
     spec = suite_tasks("libero_10")[8]
@@ -554,6 +554,13 @@ def test_a_knob_is_turned_first_and_objects_sharing_a_region_are_placed_side_by_
     frame = np.array(scene.inner.sim.data.get_site_xmat(first[1])).reshape(3, 3)
     assert np.all(np.abs(frame.T @ first[2])[:2] < size)
     scene.close()
+    basket = Scene(suite_tasks("libero_10")[1], entity_slots=ENTITY_SLOTS["libero_10"],
+                   joint_slots=JOINT_SLOTS["libero_10"])  # in a container, the open fingers stay inside its walls
+    basket.reset_sampled(0)
+    (_, first), (_, second) = spread_on_shared(basket, primitives(basket.spec.goal))
+    half = np.abs(basket.inner.object_sites_dict[first[1]].size[:2]).max()
+    assert np.allclose(first[2], -second[2]) and np.linalg.norm(first[2]) + FINGER_REACH <= half + 1e-9
+    basket.close()
 
 
 def test_a_start_does_not_depend_on_the_episode_before_it(scene):

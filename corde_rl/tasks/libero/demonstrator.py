@@ -33,7 +33,7 @@ CENTRE_STEPS = 10  # steps a retreat spends at most centring the open hand over 
 RELEASE_GAP = 0.015  # the held object's bottom over the destination's top when it is let go (m)
 CARRY_GAP = 0.03  # the held object's bottom over the highest thing near its way when carried (m)
 SHUT_FORWARD = 0.03  # metres toward its front of a drawer's region centre an object goes, in a drawer shut after
-FINGER_REACH = 0.045  # metres from the grip the open fingers reach (on a shared region they stay inside it)
+FINGER_REACH = 0.045  # metres from the grip the open fingers reach (in a shared container they stay inside it)
 SHARED_GAP = 0.02  # metres between objects placed side by side on one region (at their narrowest)
 BRISK_SPEED = 0.9  # the slowest speed (of DEMO_DEFAULTS' range) a plan with a drawer or knob runs at
 BRISK_GAIN = 1.3  # a brisk pick-and-place's factor on the gain of its empty hand's moves in free space
@@ -97,8 +97,9 @@ def spread_on_shared(scene, plan: list[tuple[str, tuple]]) -> list[tuple[str, tu
             axis = int(np.argmax(np.abs(region.size[:2])))
             half = abs(float(region.size[axis]))
             widths = [narrowest_width(scene.entity_points(name)) for name in objects]
-            step = min(np.mean(widths) + SHARED_GAP, 1.8 * half / (len(objects) - 1),  # the outer centres within 90 %,
-                       2 * max(half - FINGER_REACH, 0.0) / (len(objects) - 1))  # and the open fingers inside
+            step = min(np.mean(widths) + SHARED_GAP, 1.8 * half / (len(objects) - 1))  # the outer centres within 90 %
+            if region.parent_name not in scene.inner.fixtures_dict:  # a container (a basket): its walls stand at the
+                step = min(step, 2 * max(half - FINGER_REACH, 0.0) / (len(objects) - 1))  # edge; the fingers stay in
             args = args + (frame[:, axis] * step * (objects.index(args[0]) - (len(objects) - 1) / 2),)
         out.append((kind, args))
     return out

@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 
 from corde_rl.tasks.base import NoDemonstrator
-from corde_rl.tasks.libero.control import (STAGE_LIMIT, finger_axis, let_go, nearest_turn, orientation_error, towards,
-                                           yawed)
+from corde_rl.tasks.libero.control import (STAGE_LIMIT, finger_axis, fingers_settled, let_go, nearest_turn,
+                                           orientation_error, towards, yawed)
 from corde_rl.tasks.libero.grasping import choose_grasp
 
 BACK_OFF = 0.06  # metres out from the handle an opening backs off before the next primitive
@@ -209,7 +209,7 @@ class Drawer:
         elif name == "grasp":  # until the fingers stop closing on the handle
             target, grip = eef, 1.0
             gap = self.scene.finger_gap()
-            reached = self.in_stage > 4 and abs(gap - self.last_gap) < 5e-4 or self.in_stage > 8
+            reached = fingers_settled(gap, self.last_gap, self.in_stage, after=4, limit=8)
             self.last_gap = gap
         elif name == "release":
             target, grip = eef, -1.0
@@ -217,7 +217,8 @@ class Drawer:
             reached = let_go(self.scene.finger_gap(), self.gap_held, self.scene.open_gap(), self.in_stage) or self.in_stage > 8
         elif name in ("pull", "push"):
             target, grip = self.handle + self.out * (self.travel + 0.03) * (1 if self.opening else -1), 1.0
-            reached = in_range if self.opening else (self.value() - self.target) * self.inward >= 0  # its range is narrow
+            # a push goes on to the middle of the closed range (LIBERO's is 5 mm wide)
+            reached = in_range if self.opening else (self.value() - self.target) * self.inward >= 0
         else:  # back off, out of the way
             target = eef + (self.out * 0.1 if self.opening else np.array([0.0, 0.0, 0.1]))
             self.let_go_at = eef.copy() if self.in_stage == 0 else self.let_go_at

@@ -18,7 +18,7 @@ import numpy as np
 from corde_rl.tasks.base import NoDemonstrator
 from corde_rl.tasks.libero.articulation import Drawer, TurnKnob, drawer_out, drawer_top, is_shut
 from corde_rl.tasks.libero.clearing import free_spot, opened_points, overhung
-from corde_rl.tasks.libero.control import (FAR_OUT, STAGE_LIMIT, finger_axis, let_go, hold_orientation, RELEASE_LIMIT, orientation_error,
+from corde_rl.tasks.libero.control import (FAR_OUT, STAGE_LIMIT, finger_axis, fingers_settled, let_go, hold_orientation, RELEASE_LIMIT, orientation_error,
                                            path_clearance, towards, transit, yawed)
 from corde_rl.tasks.libero.grasping import choose_grasp, narrowest_width
 from corde_rl.tasks.libero.hinged import HingedDoor
@@ -150,7 +150,6 @@ class PickPlace:
     def __init__(self, scene, obj: str, *, destination: str | np.ndarray, style: Style, down: np.ndarray,
                  home: np.ndarray, offset: np.ndarray | None = None, brisk: bool = False, shut_after: bool = False):
         self.scene, self.obj, self.dest, self.style, self.down, self.home = scene, obj, destination, style, down, home
-        self.shut_after = shut_after  # the destination is a drawer the plan closes afterwards
         self.brisk = brisk  # in a plan with a drawer or knob: looser tolerances, turns that overlap the way
         self.tolerance = BRISK_TOLERANCE if brisk else 1.0
         self.dest_offset = np.zeros(3) if offset is None else np.asarray(offset, dtype=float)
@@ -161,6 +160,8 @@ class PickPlace:
         self.gap_open, self.gap_held, self.last_gap, self.regrasps = scene.open_gap(), None, np.inf, 0
         self.blocked = []  # rim spots (offsets from the object) whose descent a wall stopped
         self.drawer_top = None if self.aside else drawer_top(scene, destination)
+        # into a drawer the plan shuts afterwards: the way it opens, the side a rim grasp holds (on the far side the
+        # hand meets the cabinet above the drawer) and toward which the object is let go
         self.front = drawer_out(scene, destination) if shut_after and self.drawer_top is not None else None
 
     def orientation(self, current_xyzw: np.ndarray) -> np.ndarray:
@@ -175,7 +176,7 @@ class PickPlace:
             self.grasp = choose_grasp(points, self.scene.obstacle_points(self.obj), centre=centre + self.style.offset,
                                       finger_axis=finger_axis(self.down), rng=self.style.rng,
                                       parts=self.scene.entity_parts(self.obj), blocked=self.blocked,
-                                      near=self.near_side())
+                                      near=None if self.front is None else self.front[:2])
             jitter = self.style.yaw_jitter
             self.wanted = yawed(self.down, self.grasp.turn + float(self.style.rng.uniform(-jitter, jitter)))
         if self.backing is None:  # a large turn far out (after a drawer) twists a stretched arm: it waits
@@ -183,11 +184,6 @@ class PickPlace:
             self.backing = bool(far and np.linalg.norm(orientation_error(current_xyzw, self.wanted)) > 0.3)
             self.entry = current_xyzw.copy()
         return self.entry if self.backing else self.wanted
-
-    def near_side(self) -> np.ndarray | None:
-        """Into a drawer the plan shuts after: the direction it opens in, the side a rim grasp holds (a hand on the
-        object's far side runs into the cabinet above the drawer)."""
-        return None if self.front is None else self.front[:2]
 
     def done(self) -> bool:
         return self.stage >= len(self.stages)
@@ -249,7 +245,7 @@ class PickPlace:
             target, grip = eef, 1.0
             self.timer += 1
             gap = self.scene.finger_gap()
-            reached = self.timer > (5 if self.brisk else 8) and abs(gap - self.last_gap) < 5e-4 or self.timer > RELEASE_LIMIT
+            reached = fingers_settled(gap, self.last_gap, self.timer, after=5 if self.brisk else 8, limit=RELEASE_LIMIT)
             self.last_gap = gap
         elif name == "lift":
             target, grip = np.array([eef[0], eef[1], self.lift_z]), 1.0

@@ -8,9 +8,9 @@ import numpy as np
 
 from corde_rl.tasks.base import NoDemonstrator
 from corde_rl.tasks.libero.articulation import facing
-from corde_rl.tasks.libero.control import STAGE_LIMIT, let_go, nearest_turn, orientation_error, towards
+from corde_rl.tasks.libero.control import STAGE_LIMIT, fingers_settled, let_go, nearest_turn, orientation_error, towards
+from corde_rl.tasks.libero.hinged import HINGE
 
-HINGE = 3  # mujoco.mjtJoint.mjJNT_HINGE
 DOOR_SPAN = 0.15  # metres: a hinged body at least this wide is a door (a stove's knob is about 0.1)
 BEHIND = 0.05  # metres out from the handle the fingers line up (farther, the hand's back meets what stands behind)
 TILT = 0.5  # radians the fingers point down: the hand's back rises over what stands behind the handle
@@ -40,8 +40,7 @@ def inward(scene, region: str, joint: int) -> np.ndarray:
     m, d = scene.model, scene.data
     points = scene.body_points(int(m.jnt_bodyid[joint]))
     anchor, axis = d.xanchor[joint], d.xaxis[joint]
-    angle = float(m.jnt_range[joint][1] if abs(m.jnt_range[joint][1]) < abs(m.jnt_range[joint][0])
-                  else m.jnt_range[joint][0]) - float(d.qpos[m.jnt_qposadr[joint]])
+    angle = float(min(m.jnt_range[joint], key=abs)) - float(d.qpos[m.jnt_qposadr[joint]])  # the range's end at 0: shut
     rel = points - anchor  # Rodrigues: the door's points as they stand shut
     shut = anchor + rel * np.cos(angle) + np.cross(axis, rel) * np.sin(angle) + np.outer(rel @ axis, axis) * (
         1 - np.cos(angle))
@@ -68,11 +67,9 @@ class HandleInsert:
         self.handle = parts[int(np.argmax(reach))].mean(0) - centre  # the part standing farthest out
         if self.handle[:2] @ self.way_in[:2] > -0.02:
             raise NoDemonstrator(f"LIBERO goal (in {obj} {region}): its handle does not face out of the opening")
-        self.tilt = TILT
         self.pointing, self.pointing_in = self.turned(GRASP_YAW), self.turned(INSERT_YAW)
-        self.options = [facing(self.pointing, self.tilt, level=True, flip=flip)[0] for flip in (False, True)]
-        self.inserting = None
-        self.stage, self.in_stage, self.wanted, self.last_gap, self.gap_held = 0, 0, None, np.inf, None
+        self.stage, self.in_stage, self.wanted, self.inserting = 0, 0, None, None
+        self.last_gap, self.gap_held, self.start = np.inf, None, None
         region_site = scene.inner.object_sites_dict[region]
         frame = np.array(scene.inner.sim.data.get_site_xmat(region)).reshape(3, 3)
         self.region_half = np.abs(frame @ region_site.size)
@@ -83,15 +80,21 @@ class HandleInsert:
         w = self.way_in
         return np.array([c * w[0] + s * w[1], -s * w[0] + c * w[1], 0.0])
 
+    @staticmethod
+    def level_fingers(pointing: np.ndarray) -> list[np.ndarray]:
+        """The two orientations (about the pointing axis) of fingers along ``pointing``, tipped ``TILT`` down,
+        closing level."""
+        return [facing(pointing, TILT, level=True, flip=flip)[0] for flip in (False, True)]
+
     def done(self) -> bool:
         return self.stage >= len(self.stages)
 
     def orientation(self, current_xyzw: np.ndarray) -> np.ndarray:
         if self.wanted is None:  # the smaller turn, the short way round
-            self.wanted = nearest_turn(self.options, current_xyzw)
-            self.inserting = nearest_turn([facing(self.pointing_in, self.tilt, level=True, flip=flip)[0]
-                                           for flip in (False, True)], self.wanted)
-        return self.inserting if self.stages[min(self.stage, len(self.stages) - 1)] in ("before", "insert") else self.wanted
+            self.wanted = nearest_turn(self.level_fingers(self.pointing), current_xyzw)
+            self.inserting = nearest_turn(self.level_fingers(self.pointing_in), self.wanted)
+        inserting = self.stages[min(self.stage, len(self.stages) - 1)] in ("before", "insert")
+        return self.inserting if inserting else self.wanted
 
     def act(self, eef: np.ndarray) -> tuple[np.ndarray, float]:
         name = self.stages[self.stage]
@@ -115,7 +118,7 @@ class HandleInsert:
         elif name == "grasp":  # until the fingers stop closing
             target, grip = eef, 1.0
             gap = self.scene.finger_gap()
-            reached = self.in_stage > 4 and abs(gap - self.last_gap) < 5e-4 or self.in_stage > 12
+            reached = fingers_settled(gap, self.last_gap, self.in_stage, after=4, limit=12)
             self.last_gap = gap
         elif name == "lift":
             target, grip = eef + np.array([0.0, 0.0, lifted - bottom]), 1.0

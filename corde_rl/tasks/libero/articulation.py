@@ -209,7 +209,7 @@ class Drawer:
         elif name == "grasp":  # until the fingers stop closing on the handle
             target, grip = eef, 1.0
             gap = self.scene.finger_gap()
-            reached = fingers_settled(gap, self.last_gap, self.in_stage, after=4, limit=8)
+            reached = fingers_settled(gap, self.last_gap, steps=self.in_stage, after=4, limit=8)
             self.last_gap = gap
         elif name == "release":
             target, grip = eef, -1.0

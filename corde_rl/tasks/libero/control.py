@@ -58,7 +58,7 @@ def orientation_error(current_xyzw: np.ndarray, wanted_xyzw: np.ndarray) -> np.n
     return T.quat2axisangle(T.quat_multiply(wanted_xyzw, T.quat_inverse(current_xyzw)))
 
 
-def fingers_settled(gap: float, last_gap: float, steps: int, *, after: int, limit: int) -> bool:
+def fingers_settled(gap: float, last_gap: float, *, steps: int, after: int, limit: int) -> bool:
     """Whether closing fingers have stopped (their gap moved under 0.5 mm in a step, after ``after`` steps) or
     ``limit`` steps have passed: they lag the command, and what they close on stops them."""
     return steps > after and abs(gap - last_gap) < 5e-4 or steps > limit

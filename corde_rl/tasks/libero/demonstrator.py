@@ -245,7 +245,7 @@ class PickPlace:
             target, grip = eef, 1.0
             self.timer += 1
             gap = self.scene.finger_gap()
-            reached = fingers_settled(gap, self.last_gap, self.timer, after=5 if self.brisk else 8, limit=RELEASE_LIMIT)
+            reached = fingers_settled(gap, self.last_gap, steps=self.timer, after=5 if self.brisk else 8, limit=RELEASE_LIMIT)
             self.last_gap = gap
         elif name == "lift":
             target, grip = np.array([eef[0], eef[1], self.lift_z]), 1.0

@@ -118,7 +118,7 @@ class HandleInsert:
         elif name == "grasp":  # until the fingers stop closing
             target, grip = eef, 1.0
             gap = self.scene.finger_gap()
-            reached = fingers_settled(gap, self.last_gap, self.in_stage, after=4, limit=12)
+            reached = fingers_settled(gap, self.last_gap, steps=self.in_stage, after=4, limit=12)
             self.last_gap = gap
         elif name == "lift":
             target, grip = eef + np.array([0.0, 0.0, lifted - bottom]), 1.0

@@ -63,7 +63,7 @@ class _Flattened:
 
 
 def evaluate_in_workers(policy, task, *, n_episodes: int, seeds: list[int], device="cpu", steps_per_batch: int = 50,
-                        backend: str = "multiprocess", **sampling) -> RolloutResult:
+                        backend: str = "multiprocess", progress: bool = False, **sampling) -> RolloutResult:
     """``n_episodes`` episodes in ``len(seeds)`` workers, worker b's block seeded ``seeds[b]``: processes of this
     machine (``multiprocess``: ``MultiSyncCollector``) or Ray actors (``ray``: ``RayCollector``, a local Ray
     instance unless one is running; across machines start Ray's cluster and it places them)."""
@@ -89,4 +89,4 @@ def evaluate_in_workers(policy, task, *, n_episodes: int, seeds: list[int], devi
         collector = MultiSyncCollector(envs, policy_factory=actors, cat_results=0, trust_policy=True, device=device,
                                        num_sub_threads=1, **frames)
     return collect_first_episodes(collector, n_episodes, max_steps=task.max_steps, failure_keys=task.failure_keys,
-                                  group_key=task.group_key, processes=len(seeds))
+                                  group_key=task.group_key, processes=len(seeds), progress=progress)

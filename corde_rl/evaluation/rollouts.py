@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 from torchrl.collectors import Collector
+from tqdm.auto import tqdm
 from torchrl.envs import TransformedEnv
 
 from corde_rl.envs.transforms import FirstEpisodeDone
@@ -125,7 +126,7 @@ def score_first_episodes(batch, success_key="success", failure_keys=(), group_ke
 
 def evaluate(actor, env, *, max_steps: int, seed: int | None = None, success_key="success", failure_keys=(),
              group_key=None, device=None, on_start=None, steps_per_batch: int = 50,
-             skip_finished: bool = False) -> RolloutResult:
+             skip_finished: bool = False, progress: bool = False) -> RolloutResult:
     """Runs one episode in every env of the batched ``env`` (batch_size [N]) with ``actor`` and scores it.
 
     ``env`` must carry an ``InitTracker`` and the observation history the policy reads
@@ -135,7 +136,8 @@ def evaluate(actor, env, *, max_steps: int, seed: int | None = None, success_key
     The collector yields ``steps_per_batch`` steps of every env at a time and stops once every env's
     first episode has ended (or at ``max_steps``); ``group_key``: an env output naming each row's sub-task.
     ``skip_finished``: envs whose first episode has ended get no new plans (``FirstEpisodeDone``): the
-    same kind of episodes for less compute, but other random draws than without it.
+    same kind of episodes for less compute, but other random draws than without it. ``progress``: a bar of
+    control steps with the episodes ended so far.
     """
     if len(env.batch_size) != 1:
         raise ValueError(f"evaluate needs a batched env with batch_size [N], got {list(env.batch_size)}")
@@ -154,7 +156,7 @@ def evaluate(actor, env, *, max_steps: int, seed: int | None = None, success_key
     if on_start is not None:
         on_start()
     return collect_first_episodes(collector, n, max_steps=max_steps, success_key=success_key, failure_keys=failure_keys,
-                                  group_key=group_key)
+                                  group_key=group_key, progress=progress)
 
 
 def collector_steps(steps_per_batch: int, max_steps: int) -> int:
@@ -162,12 +164,13 @@ def collector_steps(steps_per_batch: int, max_steps: int) -> int:
 
 
 def collect_first_episodes(collector, n: int, *, max_steps: int, success_key="success", failure_keys=(),
-                           group_key=None, processes: int = 1) -> RolloutResult:
+                           group_key=None, processes: int = 1, progress: bool = False) -> RolloutResult:
     """Iterates a collector over [n, T] batches until every env's first episode has ended (or ``max_steps``),
     then scores them (``result.seconds``: the collection's wall time; ``env_steps`` and ``policy_seconds``
-    from the ``PolicyClock`` entries of ``processes`` processes)."""
+    from the ``PolicyClock`` entries of ``processes`` processes; ``progress``: a bar of control steps)."""
     start = time.perf_counter()
     batches, ended, steps, policy_seconds = [], torch.zeros(n, dtype=torch.bool), 0, 0.0
+    bar = tqdm(total=max_steps, desc=f"rollouts ({n} envs)", unit="step", leave=False, disable=not progress)
     try:
         for batch in collector:
             batches.append(batch)
@@ -175,10 +178,13 @@ def collect_first_episodes(collector, n: int, *, max_steps: int, success_key="su
             if POLICY_SECONDS in batch.keys():
                 policy_seconds += float(batch.get(POLICY_SECONDS).double().sum())
             ended |= batch.get(("next", "done")).reshape(n, -1).any(1).cpu()
+            bar.update(min(batch.shape[1], max_steps - bar.n))
+            bar.set_postfix(ended=f"{int(ended.sum())}/{n}", refresh=False)
             if bool(ended.all()) or sum(b.shape[1] for b in batches) >= max_steps:
                 break
     finally:
         seconds = time.perf_counter() - start
+        bar.close()
         collector.shutdown()
     batch = torch.cat(batches, dim=1)[:, :max_steps]
     result = score_first_episodes(batch, success_key, failure_keys, group_key)

@@ -24,16 +24,17 @@ def block_seed(seed: int, block: int) -> int:
 
 
 def evaluate_policy(policy, task, *, n_episodes: int, seed: int, device="cpu", workers: int = 1,
-                    backend: str = "multiprocess", **sampling) -> RolloutResult:
+                    backend: str = "multiprocess", progress: bool = False, **sampling) -> RolloutResult:
     """``n_episodes`` batched episodes of ``policy`` on ``task``'s env (``sampling``: ``SAMPLING_KEYS``),
     in blocks of at most ``task.max_envs`` envs (one after another, each block seeded by ``block_seed``),
     or, with ``workers`` > 1, in that many equal blocks at once, one per worker process
-    (``corde_rl.evaluation.parallel``: block b seeded ``block_seed(seed, b)`` all the same)."""
+    (``corde_rl.evaluation.parallel``: block b seeded ``block_seed(seed, b)`` all the same); ``progress``: a bar of
+    control steps per block."""
     if workers > 1:
         from corde_rl.evaluation.parallel import evaluate_in_workers
 
         return evaluate_in_workers(policy, task, n_episodes=n_episodes, device=device, backend=backend,
-                                   seeds=[block_seed(seed, b) for b in range(workers)], **sampling)
+                                   seeds=[block_seed(seed, b) for b in range(workers)], progress=progress, **sampling)
     size = int(task.max_envs or n_episodes)
     results = []
     for block, start in enumerate(range(0, n_episodes, size)):
@@ -41,7 +42,7 @@ def evaluate_policy(policy, task, *, n_episodes: int, seed: int, device="cpu", w
         actor, env = actor_and_env(policy, task, n_episodes=min(size, n_episodes - start), seed=s, device=device,
                                    first_row=start, **sampling)
         results.append(evaluate(actor, env, max_steps=task.max_steps, seed=s, failure_keys=task.failure_keys,
-                                group_key=task.group_key, skip_finished=task.eval_skip_finished))
+                                group_key=task.group_key, skip_finished=task.eval_skip_finished, progress=progress))
         env.close()
         del env, actor
         gc.collect()  # a block's envs (MuJoCo models) go before the next block's are built
@@ -77,7 +78,7 @@ def evaluate_over_seeds(policy, task, *, seeds, n_episodes: int, device="cpu", p
                          refine_start=sampling.get("refine_start"), fresh_nfe=sampling.get("fresh_nfe"))
     for seed in tqdm(seeds, desc=f"eval nfe={nfe}", mininterval=2.0, disable=not progress):
         res = evaluate_policy(policy, task, n_episodes=n_episodes, seed=seed, device=device, workers=workers,
-                              backend=backend, **sampling)
+                              backend=backend, progress=progress, **sampling)
         per_seed.append(res.metrics(task.n_modes, task.groups) | {"seed": seed})
         results.append(res)
     n_action_steps = int(sampling.get("n_action_steps") or policy.n_action_steps)

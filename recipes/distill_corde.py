@@ -17,6 +17,7 @@ from corde_rl.builders import Builder, start_run
 from corde_rl.evaluation.demo_routing import demo_stage_routing
 from corde_rl.evaluation.pictures import save_rollout_artefacts
 from corde_rl.evaluation.rollout_routing import rollout_report
+from corde_rl.evaluation.stored import stored_evaluation
 from corde_rl.metrics.expert_usage import plot_concepts_experts_tasks, rollout_experts
 from corde_rl.metrics.plots import plot_mapping
 from corde_rl.metrics.routing import mapping_information, routing_diagnostics
@@ -79,7 +80,7 @@ def main(cfg: DictConfig) -> dict:
                                     experts_by_task=np.array(list(rollout["usage_per_task"].values())),
                                     names=list(b.task.groups), path=run_dir / "concepts_experts_tasks.png")
     sweep = {int(n): b.evaluate(policy, corde_sampling | {"nfe": int(n)})[0] for n in b.config.distill.eval.nfe_sweep}
-    teacher_summary = b.evaluate(teacher)[0] if cfg.eval_teacher else {}
+    teacher_summary, teacher_record = stored_evaluation(b, teacher, kind="teacher") if cfg.eval_teacher else ({}, None)
     obs = dataset["observation"][: teacher.n_obs_steps].unsqueeze(0).to(device)
     method = HydraConfig.get().runtime.choices.get("distill", "corde")
     metrics = {"method": method, "task": b.task.name, "seed": cfg.seed, "distill_seed": b.distill_seed()} | summary | {
@@ -90,7 +91,7 @@ def main(cfg: DictConfig) -> dict:
         "latency_ms_nfe1": median_ms(lambda: policy.sample_chunk(obs, nfe=1, fresh_start=sampling["fresh_start"]),
                                      20, 3, device),
         "nfe_sweep": sweep, "rollout_routing": rollout, "demo_routing": demo_routing, "fingerprints": b.fingerprints,
-        "per_seed": per_seed} | {f"teacher_{k}": v for k, v in teacher_summary.items()}
+        "per_seed": per_seed, "teacher_evaluation": teacher_record} | {f"teacher_{k}": v for k, v in teacher_summary.items()}
     if fused:  # the fused router against the exact rule: on demo windows (at fusion) and along the rollouts
         exact, approx = (np.concatenate(rollout_experts(r, results[0], device)) for r in (policy.route,
                                                                                          policy.route_fused))
@@ -126,6 +127,8 @@ def main(cfg: DictConfig) -> dict:
         for name, value in summary["success_rate_per_task"].items():
             print(f"{name:26s}{teacher_summary.get('success_rate_per_task', {}).get(name, float('nan')):>9.3f}"
                   f"{value:>{width}.3f}")
+    if teacher_record is not None and teacher_record["reused"]:
+        print(f"the teacher's evaluation: read back from the artefact store (evaluations/{teacher_record['fingerprint']})")
     for name, m in (("teacher", teacher_summary), (method, summary)):
         if m.get("env_steps_per_s"):
             print(f"evaluation of {name}: {m['eval_seconds'] / 60:.1f} min a seed ({m['n_episodes']} episodes, "

@@ -125,6 +125,11 @@ def test_distill_corde_smoke_reuses_cached_demos_and_teacher(teacher_run):
     again, _ = run_cached("distill_corde", base, "corde_again", "distill.beta=0.5")
     assert len(finished(base / "cache" / "corde")) == 1
     assert again["h_post"] == metrics["h_post"] and again["fingerprints"] == metrics["fingerprints"]
+    # the same teacher under the same evaluation settings: its summary read back from the store, not simulated
+    assert not metrics["teacher_evaluation"]["reused"] and again["teacher_evaluation"] == {
+        "fingerprint": metrics["teacher_evaluation"]["fingerprint"], "reused": True}
+    assert again["teacher_success_rate"] == metrics["teacher_success_rate"]
+    assert len(finished(base / "cache" / "evaluations")) == 1
     first = torch.load(base / "corde" / "corde.pt", weights_only=False)["state_dict"]
     second = torch.load(base / "corde_again" / "corde.pt", weights_only=False)["state_dict"]
     assert first.keys() == second.keys() and all(torch.equal(first[k], second[k]) for k in first)

@@ -1,4 +1,5 @@
-"""The artefact store: every artefact (demos, teacher, concept encoder, CoRDE, VDD) built once, then reused.
+"""The artefact store: every artefact (demos, teacher, concept encoder, CoRDE, VDD, evaluation summaries) built once,
+then reused.
 
 An artefact's directory is named by its fingerprint: a hash of its kind, the config that shapes it,
 the file contents of the artefacts it was built from (a CoRDE by its teacher's and its encoder's; an
@@ -37,7 +38,7 @@ from typing import Callable
 from corde_rl.utils import distributed
 
 # bump a kind's version when what it stores changes shape (its code is hashed in any case)
-ARTEFACT_VERSIONS = {"demos": 3, "teacher": 3, "concepts": 3, "corde": 3, "vdd": 3}
+ARTEFACT_VERSIONS = {"demos": 3, "teacher": 3, "concepts": 3, "corde": 3, "vdd": 3, "evaluations": 1}
 MANIFEST = "artefact.json"
 
 

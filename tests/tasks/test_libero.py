@@ -581,6 +581,28 @@ def test_a_start_does_not_depend_on_the_episode_before_it(scene):
     np.testing.assert_allclose(start_and_steps(), fresh, rtol=0, atol=1e-9)
 
 
+def test_a_fixed_start_does_not_depend_on_what_the_simulator_ran_before(scene):
+    """LIBERO's fixed initial state k, once after a fresh reset and once after an episode that closed the hand,
+    gives bit for bit the same next steps and contact-solver warm start: an evaluation row's episode does not
+    depend on which rows its scene ran before (nor, so, on how the rows are split among workers)."""
+    init = scene.spec.init_states()[3]
+
+    def start_and_steps():
+        scene.reset_to(init, seed=5)
+        states = [scene.flat_state().copy()]
+        for _ in range(8):
+            scene.step(np.r_[0.3, 0.0, -0.5, np.zeros(3), -1.0])
+            states.append(scene.flat_state().copy())
+        return np.stack(states), scene.data.qacc_warmstart.copy()
+
+    fresh, fresh_warm = start_and_steps()
+    for _ in range(10):
+        scene.step(np.r_[np.zeros(6), 1.0])  # the hand closes
+    again, again_warm = start_and_steps()
+    np.testing.assert_array_equal(again, fresh)
+    np.testing.assert_array_equal(again_warm, fresh_warm)
+
+
 def test_a_hinged_door_is_pushed_shut_along_its_arc():
     """LIBERO-10's microwave starts open; the closing push leaves its joint where LIBERO's own predicate calls it
     closed, from two sampled starts (the door alone: the mug's placement has no primitive)."""

@@ -149,6 +149,25 @@ def test_an_evaluation_row_plays_one_episode_and_is_not_simulated_after_it(env, 
     demos.close()
 
 
+def test_partial_flags_a_truncated_episode_with_some_goal_predicates_true(env, monkeypatch):
+    """``partial`` is set only at truncation and only where some of the goal's predicates hold then (rows of
+    task 1 here, by a stand-in predicate check); success terminates without it. Evaluation reports it as a
+    rate (``partial_rate``) through the task's failure keys."""
+    from corde_rl.tasks.libero.scene import Scene as SceneClass
+
+    assert "partial" in get_task("libero_10").failure_keys
+    monkeypatch.setattr(SceneClass, "goal_status", lambda self: [self.spec.index == 1, False])
+    env.set_seed(0)
+    td = env.reset()
+    flags = []
+    for _ in range(5):
+        td = env.step(td.set("action", torch.zeros(12, 7)))["next"]
+        flags.append(td["partial"].reshape(-1).clone())
+    assert td["truncated"].all() and not td["success"].any()
+    assert not torch.stack(flags[:4]).any()
+    assert flags[4].tolist() == [int(t) == 1 for t in env.task_id]
+
+
 def test_a_sampled_start_holds_the_robot_as_liberos_recorded_starts_do(scene):
     """Fingers at the gripper's reset opening (LIBERO's starts: 0.0208 m each), no joint velocity, the
     gripper's command at zero, and the arm's joints spread around robosuite's reset pose as LIBERO's recorded

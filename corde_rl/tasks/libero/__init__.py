@@ -25,6 +25,7 @@ class LiberoTask(Task):
     group_key = "task_id"
     demos_replayable = False  # each demonstration starts from its own sampled placement
     progress_label = "step of the episode"
+    failure_keys = ("partial",)  # truncated with some goal predicates true (LIBERO-10's two-stage goals half done)
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)

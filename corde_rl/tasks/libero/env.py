@@ -28,8 +28,9 @@ SPLITS = ("eval", "demos")
 
 class LiberoEnv(EnvBase):
     """Writes ``observation`` [N, obs_dim], ``task_id`` [N], ``init_state`` [N] (the fixed state's index; -1
-    for a sampled start), ``success``, ``action_clipped``, ``reward`` (1 at success) and ``done`` /
-    ``terminated`` / ``truncated`` [N, 1]. ``_reset`` resets only its rows."""
+    for a sampled start), ``success``, ``action_clipped``, ``partial`` (truncated with some of the goal's predicates
+    true: a multi-stage task half done), ``reward`` (1 at success) and ``done`` / ``terminated`` / ``truncated``
+    [N, 1]. ``_reset`` resets only its rows."""
 
     batch_locked = True
 
@@ -61,7 +62,8 @@ class LiberoEnv(EnvBase):
         self.observation_spec = Composite(
             observation=Unbounded(n + (self.obs_dim,), dtype=torch.float32, device=dev),
             task_id=Unbounded(n, dtype=torch.int64, device=dev), init_state=Unbounded(n, dtype=torch.int64, device=dev),
-            success=Unbounded(**flag), action_clipped=Unbounded(**flag), shape=n, device=dev)
+            success=Unbounded(**flag), action_clipped=Unbounded(**flag), partial=Unbounded(**flag), shape=n,
+            device=dev)
         self.action_spec = Bounded(-1.0, 1.0, n + (ACTION_DIM,), dtype=torch.float32, device=dev)
         self.reward_spec = Unbounded(n + (1,), dtype=torch.float32, device=dev)
         self.done_spec = Composite(done=Unbounded(**flag), terminated=Unbounded(**flag),
@@ -70,13 +72,13 @@ class LiberoEnv(EnvBase):
     def observe(self, features: np.ndarray, task_id) -> np.ndarray:
         return np.concatenate([features, np.eye(self.n_tasks)[np.asarray(task_id)]], -1).astype(np.float32)
 
-    def _output(self, success, clipped, truncated) -> TensorDict:
+    def _output(self, success, clipped, truncated, partial) -> TensorDict:
         col = lambda a: torch.as_tensor(a, dtype=torch.bool, device=self.device).unsqueeze(-1)  # noqa: E731
         return TensorDict({
             "observation": torch.as_tensor(self.observe(self._features, self.task_id), device=self.device),
             "task_id": torch.as_tensor(self.task_id, device=self.device),
             "init_state": torch.as_tensor(self.init_index, device=self.device),
-            "success": col(success), "action_clipped": col(clipped),
+            "success": col(success), "action_clipped": col(clipped), "partial": col(partial),
             "reward": torch.as_tensor(success, dtype=torch.float32, device=self.device).unsqueeze(-1),
             "terminated": col(success), "truncated": col(truncated), "done": col(success | truncated),
         }, batch_size=self.batch_size, device=self.device)
@@ -112,7 +114,7 @@ class LiberoEnv(EnvBase):
         for i in rows:
             self.reset_row(int(i))
         false = np.zeros(self.batch_size[0], dtype=bool)
-        return self._output(false, false, false).exclude("reward")
+        return self._output(false, false, false, false).exclude("reward")
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get("action").detach().cpu().numpy().astype(np.float64).reshape(-1, ACTION_DIM)
@@ -121,7 +123,7 @@ class LiberoEnv(EnvBase):
         applied = np.clip(action, -1.0, 1.0)
         clipped = (applied != action).any(1)
         self.clipped_count += int(clipped.sum())
-        success = np.zeros(self.batch_size[0], dtype=bool)
+        success, partial = np.zeros(self.batch_size[0], dtype=bool), np.zeros(self.batch_size[0], dtype=bool)
         for i in range(self.batch_size[0]):
             if self.finished[i]:
                 continue  # an ended row the collector has not reset yet keeps its last output
@@ -129,11 +131,13 @@ class LiberoEnv(EnvBase):
             scene.restore(self.rows[i])
             scene.step(applied[i])
             success[i] = scene.success()
+            if not success[i] and self.steps[i] + 1 >= self.max_steps:  # truncated now: how far the goal got
+                partial[i] = any(scene.goal_status())
             self.rows[i], self._features[i] = scene.snapshot(), scene.features()
         self.steps += 1
         truncated = (self.steps >= self.max_steps) & ~success & ~self.held
         self.finished |= success | truncated
-        return self._output(success, clipped, truncated)
+        return self._output(success, clipped, truncated, partial)
 
     def close(self, *, raise_if_closed: bool = True) -> None:
         for scene in self.scenes.values():

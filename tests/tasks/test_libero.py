@@ -168,6 +168,34 @@ def test_partial_flags_a_truncated_episode_with_some_goal_predicates_true(env, m
     assert flags[4].tolist() == [int(t) == 1 for t in env.task_id]
 
 
+def test_sampled_starts_evaluate_from_the_placement_sampler():
+    """``env.sampled_starts=true``: evaluation rows start where the placement sampler puts the objects (no fixed
+    state's index), the same for a seed (to the settling's rounding), another for another seed, none at a fixed
+    start's placement."""
+    task = get_task("libero_object", max_steps=5, sampled_starts=True)
+    env = task.make_env(2, seed=0)
+    env.set_seed(0)
+    env.reset()
+    assert (env.init_index == -1).all()
+    scene = env.scenes[0]
+    scene.restore(env.rows[0])
+    placed = scene.placement().copy()
+    env.set_seed(0)
+    env.reset()
+    scene.restore(env.rows[0])
+    np.testing.assert_allclose(scene.placement(), placed, rtol=0, atol=1e-6)  # the settling: to rounding
+    env.set_seed(1)
+    env.reset()
+    scene.restore(env.rows[0])
+    assert np.abs(scene.placement() - placed).max() > 1e-3
+    for state in scene.spec.init_states()[:50]:
+        scene.set_flat_state(state)
+        assert np.abs(scene.placement() - placed).max() > 1e-3
+    env.close()
+    with pytest.raises(ValueError, match="sampled_starts"):
+        get_task("libero_object", sampled_starts="yes")
+
+
 def test_a_sampled_start_holds_the_robot_as_liberos_recorded_starts_do(scene):
     """Fingers at the gripper's reset opening (LIBERO's starts: 0.0208 m each), no joint velocity, the
     gripper's command at zero, and the arm's joints spread around robosuite's reset pose as LIBERO's recorded

@@ -4,7 +4,8 @@ Row i (``first_row + i`` of an evaluation run in blocks) runs task ``i % T`` of 
 evaluation split, row i's first episode starts from LIBERO's fixed initial state ``i // T`` (mod 50) of its
 task, so 500 rows run each of the 50 states of each task once, at every seed, as LIBERO evaluates (the seed
 varies the soft reset and the policy's noise); on the demonstration split a start is drawn by the task's own placement sampler
-(``Scene.reset_sampled``). The rows of one task share one simulator (``Scene``: snapshots swapped in per
+(``Scene.reset_sampled``), and on the evaluation split too with ``sampled_starts`` (its own seeds: starts of the
+demonstrations' kind, none of them a demonstration's). The rows of one task share one simulator (``Scene``: snapshots swapped in per
 step). On the evaluation split a row plays one episode per seed (``hold_ended``): once it has ended, the
 collector's resets of that row leave it as it ended and it is not simulated again, so no time goes on episodes
 an evaluation does not score. Observation: the scene's features, then the task's one-hot. Success is LIBERO's goal check and ends
@@ -36,12 +37,13 @@ class LiberoEnv(EnvBase):
 
     def __init__(self, *, suite: str, num_envs: int = 1, max_steps: int, entity_slots: int, joint_slots: int,
                  neighbour_slots: int = 0, split: str = "eval", device="cpu", seed: int | None = None, first_row: int = 0,
-                 hold_ended: bool | None = None):
+                 hold_ended: bool | None = None, sampled_starts: bool = False):
         super().__init__(batch_size=torch.Size([num_envs]), device=device)
         if split not in SPLITS:
             raise ValueError(f"split must be one of {SPLITS}, got '{split}'")
         self.task_specs = suite_tasks(suite)
         self.n_tasks, self.max_steps, self.split = len(self.task_specs), int(max_steps), split
+        self.sampled_starts = bool(sampled_starts)  # eval split from the placement sampler, not LIBERO's fixed starts
         self.global_row = int(first_row) + np.arange(num_envs)
         self.task_id = self.global_row % self.n_tasks
         self.scenes = {int(t): Scene(self.task_specs[t], entity_slots=entity_slots, joint_slots=joint_slots,
@@ -85,7 +87,7 @@ class LiberoEnv(EnvBase):
 
     def reset_row(self, i: int) -> None:
         scene = self.scenes[int(self.task_id[i])]
-        if self.split == "eval":
+        if self.split == "eval" and not self.sampled_starts:
             k = int((self.global_row[i] // self.n_tasks + self.episodes[i] * -(-self.batch_size[0] // self.n_tasks))
                     % N_INIT_STATES)
             scene.reset_to(self.task_specs[self.task_id[i]].init_states()[k], seed=self.row_seed(i))

@@ -32,10 +32,17 @@ class LiberoTask(Task):
         if "suite" in cls.__dict__:
             cls.name, cls.title = cls.suite, TITLES[cls.suite]
             cls.obs_dim = feature_dim(ENTITY_SLOTS[cls.suite], JOINT_SLOTS[cls.suite], NEIGHBOUR_SLOTS[cls.suite]) + N_TASKS
-            # sampled_starts: evaluation rows start from the placement sampler's draws (the demonstrations' kind of
-            # start, on the evaluation split's seeds) instead of LIBERO's 50 fixed starts: imitation error apart
-            # from the shift between the two kinds of start
-            cls.default_settings = {"max_steps": HORIZONS[cls.suite], "sampled_starts": False}
+            cls.default_settings = {"max_steps": HORIZONS[cls.suite]}
+
+    def __init__(self, *, sampled_starts: bool = False, **settings):
+        """``sampled_starts`` (``env.sampled_starts``): evaluation rows start from the placement sampler's draws (the
+        demonstrations' kind of start, on the evaluation split's seeds) instead of LIBERO's 50 fixed starts, to tell
+        imitation error from the shift between the two kinds of start. Kept out of ``settings``: it shapes no
+        demonstration, so the demonstrations' key does not see it."""
+        if not isinstance(sampled_starts, bool):
+            raise ValueError(f"env.sampled_starts={sampled_starts!r} (task '{self.name}'): must be true or false")
+        super().__init__(**settings)
+        self.sampled_starts = sampled_starts
 
     @property
     def groups(self) -> list[str]:
@@ -48,7 +55,7 @@ class LiberoTask(Task):
         return LiberoEnv(suite=self.suite, num_envs=num_envs, max_steps=self.max_steps, split=split,
                          entity_slots=ENTITY_SLOTS[self.suite], joint_slots=JOINT_SLOTS[self.suite],
                          neighbour_slots=NEIGHBOUR_SLOTS[self.suite], device=device, seed=seed, first_row=first_row,
-                         sampled_starts=self.settings["sampled_starts"])
+                         sampled_starts=self.sampled_starts)
 
     demo_defaults: ClassVar[dict] = DEMO_DEFAULTS
 

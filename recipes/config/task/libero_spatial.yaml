@@ -7,6 +7,7 @@ task:
   demo: {speed: [0.7, 1.0], hover: [0.06, 0.10], offset: 0.006, pause_prob: 0.01, pause_max: 4, yaw_jitter: 0.1}
 env:                  # every key reaches the env (LiberoTask.default_settings)
   max_steps: 220       # the community's LIBERO evaluation horizon for this suite: truncation; success terminates
+  sampled_starts: false  # true: evaluate from starts the placement sampler draws (the demonstrations' kind)
 data:
   n_demos: 500        # 50 per task, as LIBERO's human datasets
 model:                # the task id enters as the observation's one-hot tail

@@ -1,4 +1,9 @@
-"""What every metrics.json records of the code and processes that made it, and its atomic write."""
+"""What every metrics.json records of the code and processes that made it, and its atomic write.
+
+Read when this module is first imported (a recipe imports it at its start): the git commit of the checkout and the
+text of the project's source files (``source_hash.warm``). A run whose checkout changes under it (a commit in the
+middle of a two-hour training) so records, and keys what it builds by, the code it loaded, and says the checkout
+moved (``git_at_write``)."""
 from __future__ import annotations
 
 import json
@@ -10,7 +15,7 @@ import torch
 
 from corde_rl.utils import distributed
 from corde_rl.utils.cache import config_hash
-from corde_rl.utils.source_hash import code_identity
+from corde_rl.utils.source_hash import code_identity, warm
 
 # the evaluation's own code (the artefacts' code is in their identities)
 EVAL_SOURCES = ("corde_rl.evaluation.seeds", "corde_rl.evaluation.rollouts", "corde_rl.evaluation.rollout_routing",
@@ -31,6 +36,14 @@ def git_commit(root: Path | None = None) -> dict | None:
     return {"commit": commit.stdout.strip(), "dirty": bool(status.stdout.strip())}
 
 
+_GIT_AT_START: dict | None = None
+
+
+def git_at_start() -> dict | None:
+    """``git_commit()`` as it was when this module was first imported."""
+    return _GIT_AT_START
+
+
 def run_record(builder=None, task=None) -> dict:
     """{"world_size", "threads", "code": {"source": one hash of the evaluation's and every artefact's code,
     "versions", "git"}, "artefacts": {kind: {fingerprint, source, stale}}, "stale_artefacts": [...]}."""
@@ -40,8 +53,18 @@ def run_record(builder=None, task=None) -> dict:
     source = config_hash(ident["source"], {k: v["source"] for k, v in sorted(artefacts.items())})
     return {"world_size": distributed.current().world_size, "threads": torch.get_num_threads(),
             "code": {"source": source, "evaluation_source": ident["source"], "versions": ident["versions"],
-                     "git": git_commit()},
+                     "git": git_at_start()} | moved_checkout(),
             "artefacts": artefacts, "stale_artefacts": sorted(k for k, v in artefacts.items() if v["stale"])}
+
+
+def moved_checkout() -> dict:
+    """{"git_at_write": the commit now} where the checkout's commit or cleanliness changed since the start, else {}."""
+    now = git_commit()
+    if now == _GIT_AT_START:
+        return {}
+    print(f"NOTE: the checkout moved during this run ({_GIT_AT_START} at its start, {now} now): the record names "
+          "the code it loaded at its start")
+    return {"git_at_write": now}
 
 
 def write_json(path: str | Path, data) -> Path:
@@ -61,3 +84,7 @@ def write_metrics(run_dir: str | Path, metrics: dict, builder=None, task=None) -
     if out["stale_artefacts"]:
         print(f"NOTE: built from other code than this checkout's (reuse_stale): {out['stale_artefacts']}")
     return out
+
+
+_GIT_AT_START = git_commit()
+warm()

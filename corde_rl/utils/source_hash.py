@@ -6,7 +6,10 @@ hashes the contents of every file reached. A package's ``__init__`` counts only 
 itself (``from corde_rl.diffusion import ...``), not as the parent of a submodule, so an artefact does
 not depend on every sibling a package re-exports. ``shallow`` roots count with their own text only
 (the builders, whose imports reach evaluation and reports). ``NOT_RUN_BY`` names modules a root imports but
-never runs (the teacher's samplers): left out of that root's closure.
+never runs (the teacher's samplers): left out of that root's closure. Each file is read once per process
+(``file_bytes``; ``warm()`` reads the project's files at once, as ``corde_rl.utils.run_record`` does when a recipe
+imports it): a long run keys what it builds late by the code it loaded at its start, even when the checkout
+changes under it.
 """
 from __future__ import annotations
 
@@ -38,9 +41,30 @@ def module_file(name: str) -> Path | None:
     return Path(spec.origin)
 
 
+@functools.lru_cache(maxsize=None)
+def file_bytes(path: Path) -> bytes:
+    """A source file's contents, read once per process."""
+    return Path(path).read_bytes()
+
+
+def warm(packages=PROJECT_PACKAGES) -> int:
+    """Reads every source file of ``packages`` into ``file_bytes`` now; returns how many."""
+    count = 0
+    for package in packages:
+        try:
+            spec = importlib.util.find_spec(package)
+        except (ImportError, ValueError):
+            continue
+        for folder in (spec.submodule_search_locations or []) if spec is not None else []:
+            for path in sorted(Path(folder).rglob("*.py")):
+                file_bytes(path)
+                count += 1
+    return count
+
+
 def _imports(path: Path, module: str) -> tuple[set[str], set[str]]:
     """(project modules, external top-level packages) that ``path`` imports."""
-    tree = ast.parse(path.read_text(), filename=str(path))
+    tree = ast.parse(file_bytes(path).decode(), filename=str(path))
     package = module if path.name == "__init__.py" else module.rpartition(".")[0]
     project, external = set(), set()
     for node in ast.walk(tree):
@@ -101,7 +125,7 @@ def code_identity(roots, shallow=()) -> dict:
     digest = hashlib.sha256()
     named = sorted(set(modules) | set(shallow))  # by module name: the same code hashes alike wherever it is checked out
     for name in named:
-        digest.update(name.encode() + b"\0" + module_file(name).read_bytes() + b"\0")
+        digest.update(name.encode() + b"\0" + file_bytes(module_file(name)) + b"\0")
     return {"source": digest.hexdigest()[:12], "files": len(named), "versions": package_versions(external)}
 
 
@@ -111,5 +135,5 @@ def script_identity(path) -> dict:
     path = Path(path)
     project, _ = _imports(path, path.stem)
     ident = code_identity(sorted(project))
-    digest = hashlib.sha256((ident["source"] + "\0").encode() + path.read_bytes())
+    digest = hashlib.sha256((ident["source"] + "\0").encode() + file_bytes(path))
     return ident | {"source": digest.hexdigest()[:12], "files": ident["files"] + 1}

@@ -98,6 +98,7 @@ def test_the_source_hash_follows_imports_and_ignores_the_rest(tmp_path, monkeypa
     def identity():
         source_hash.closure.cache_clear()
         source_hash.module_file.cache_clear()
+        source_hash.file_bytes.cache_clear()  # as a new process would read the files
         return source_hash.code_identity(["corde_envs_probe.a"])["source"]
 
     base = identity()
@@ -105,6 +106,40 @@ def test_the_source_hash_follows_imports_and_ignores_the_rest(tmp_path, monkeypa
     assert identity() == base
     (pkg / "c.py").write_text("X = 2\n")  # reached through an import inside a function
     assert identity() != base
+
+
+def test_a_run_keys_by_the_code_it_loaded_and_records_a_checkout_that_moved(tmp_path, monkeypatch):
+    """Files are read once per process (``warm`` at the start): a file changed later in the run leaves the
+    identity of what the run builds as it was; a new process sees the change. metrics.json's record names the
+    commit at the start and, where the checkout moved, the commit at the write."""
+    import sys
+
+    from corde_rl.utils import run_record, source_hash
+
+    pkg = tmp_path / "corde_envs_probe"
+    monkeypatch.setattr(source_hash, "PROJECT_PACKAGES", ("corde_envs_probe",))
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("X = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    sys.modules.pop("corde_envs_probe", None)
+    source_hash.closure.cache_clear()
+    source_hash.module_file.cache_clear()
+    assert source_hash.warm(("corde_envs_probe",)) == 2
+    start = source_hash.code_identity(["corde_envs_probe.a"])["source"]
+    (pkg / "a.py").write_text("X = 2\n")  # the checkout changes during the run
+    source_hash.closure.cache_clear()
+    assert source_hash.code_identity(["corde_envs_probe.a"])["source"] == start
+    source_hash.file_bytes.cache_clear()  # a new process
+    assert source_hash.code_identity(["corde_envs_probe.a"])["source"] != start
+
+    monkeypatch.setattr(run_record, "_GIT_AT_START", {"commit": "a" * 40, "dirty": False})
+    monkeypatch.setattr(run_record, "git_commit", lambda root=None: {"commit": "a" * 40, "dirty": False})
+    assert run_record.moved_checkout() == {}
+    monkeypatch.setattr(run_record, "git_commit", lambda root=None: {"commit": "b" * 40, "dirty": False})
+    assert run_record.moved_checkout() == {"git_at_write": {"commit": "b" * 40, "dirty": False}}
+    record = run_record.run_record()
+    assert record["code"]["git"]["commit"] == "a" * 40 and record["code"]["git_at_write"]["commit"] == "b" * 40
 
 
 def test_the_source_hash_is_the_same_wherever_the_code_is_checked_out(tmp_path, monkeypatch):

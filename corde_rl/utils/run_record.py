@@ -36,7 +36,8 @@ def git_commit(root: Path | None = None) -> dict | None:
     return {"commit": commit.stdout.strip(), "dirty": bool(status.stdout.strip())}
 
 
-_GIT_AT_START: dict | None = None
+_GIT_AT_START = git_commit()  # when a recipe imports this module: its start
+warm()
 
 
 def git_at_start() -> dict | None:
@@ -85,6 +86,3 @@ def write_metrics(run_dir: str | Path, metrics: dict, builder=None, task=None) -
         print(f"NOTE: built from other code than this checkout's (reuse_stale): {out['stale_artefacts']}")
     return out
 
-
-_GIT_AT_START = git_commit()
-warm()

@@ -301,6 +301,26 @@ def test_a_grasp_that_closes_on_nothing_opens_and_tries_again(scene):
     assert tries[-1][0] == "lift" and tries[-1][1] == MAX_REGRASPS
 
 
+def test_an_object_lost_on_the_way_is_grasped_again_near_the_wrists_turn(scene):
+    """Fingers that close fully while carrying (the object slipped out on the way) send the pick back to its
+    approach, and the retry's grasp keeps the wrist within RETRY_TURN of the failed grasp's turn (modulo pi)."""
+    from corde_rl.tasks.libero.grasping import RETRY_TURN
+
+    scene.reset_sampled(2101)
+    start = scene.robot_state()
+    pick = PickPlace(scene, "alphabet_soup_1", destination="basket_1_contain_region",
+                     style=Style.draw(np.random.default_rng(1), DEMO_DEFAULTS), down=start[3:7], home=start[:3])
+    pick.orientation(start[3:7])
+    failed = pick.grasp.turn
+    for _ in range(15):  # the fingers close on air, high over the table
+        scene.step(np.r_[np.zeros(6), 1.0])
+    pick.stage, pick.lift_z, pick.held, pick.release_z = pick.stages.index("carry"), start[2], np.zeros(2), start[2]
+    _, grip = pick.act(scene.robot_state()[:3])
+    assert (pick.stages[pick.stage], pick.regrasps, grip) == ("approach", 1, -1.0)
+    pick.orientation(scene.robot_state()[3:7])
+    assert abs((pick.grasp.turn - failed + np.pi / 2) % np.pi - np.pi / 2) <= RETRY_TURN + 1e-9
+
+
 def test_a_carton_let_go_off_centre_stays_in_the_basket():
     """The milk carton, grasped 1.4 cm off its centre with the palm on its ridge: a hand that rose as soon as it
     was told to open carried the carton up on one fingertip (this start failed so before the release waited for the

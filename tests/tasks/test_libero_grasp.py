@@ -106,3 +106,28 @@ def test_a_pot_too_wide_for_the_fingers_is_taken_by_its_handle_and_a_bowl_by_its
     g = choose_grasp(np.concatenate(bowl), np.zeros((0, 3)), centre=np.zeros(3), finger_axis=0.0,
                      rng=np.random.default_rng(0), parts=bowl)
     assert np.isclose(np.linalg.norm(g.offset), 0.054 - RIM_INSET, atol=0.004)
+
+
+def test_a_retry_keeps_the_wrist_near_the_failed_grasps_turn_modulo_pi():
+    from corde_rl.tasks.libero.grasping import RETRY_TURN
+
+    angles = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    ring = np.concatenate([box([0.05 * np.cos(a), 0.05 * np.sin(a), 0.025], [0.004, 0.004, 0.025]) for a in angles])
+    free = [choose_grasp(ring, np.zeros((0, 3)), centre=np.zeros(3), finger_axis=0.0,
+                         rng=np.random.default_rng(s)).turn for s in range(30)]
+    assert np.ptp(free) > 2 * RETRY_TURN  # without a preference a round rim allows turns far apart
+    for failed in (-1.0, 0.2, 1.4):
+        for s in range(15):
+            g = choose_grasp(ring, np.zeros((0, 3)), centre=np.zeros(3), finger_axis=0.0,
+                             rng=np.random.default_rng(s), prefer_turn=failed)
+            gap = abs((g.turn - failed + np.pi / 2) % np.pi - np.pi / 2)  # the fingers close along a line
+            assert gap <= RETRY_TURN + 1e-9
+            radial = np.arctan2(g.offset[1], g.offset[0])
+            assert abs(np.sin(closing_angle(g, 0.0) - radial)) < 0.1  # still across the rim's wall
+
+
+def test_a_retry_preference_gives_way_where_no_grasp_near_it_fits():
+    cheese = box([0, 0, 0.01], [0.045, 0.02, 0.01])  # closes along y only
+    g = choose_grasp(cheese, np.zeros((0, 3)), centre=np.zeros(3), finger_axis=0.0, rng=np.random.default_rng(0),
+                     prefer_turn=0.0)  # along x: too wide for the fingers
+    assert abs(np.sin(closing_angle(g, 0.0))) > 0.99

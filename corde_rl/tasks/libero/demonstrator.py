@@ -27,7 +27,10 @@ from corde_rl.tasks.libero.sweeping import Sweep, sweep_start
 
 PICK_PLACE_STAGES = ("approach", "descend", "grasp", "lift", "carry", "lower", "release", "retreat")
 EMPTY_GAP = 0.004  # metres: fingers closed nearer than this hold nothing
-MAX_REGRASPS = 2
+MAX_REGRASPS = 4
+REST_STEP = 0.001  # metres a step under which an object a retry grasps again counts as at rest
+STUCK_TURN = 0.3  # radians of turn left, and
+STUCK_STEPS = 10  # steps without getting nearer, after which an approach within 2 cm of its hover goes on
 HIGH_STALL = 0.02  # metres above its grip height at which a rim grasp's stopped descent counts as blocked
 CENTRE_STEPS = 10  # steps a retreat spends at most centring the open hand over what it let go
 RELEASE_GAP = 0.015  # the held object's bottom over the destination's top when it is let go (m)
@@ -156,7 +159,8 @@ class PickPlace:
         self.aside = not isinstance(destination, str)  # moved out of the way to a spot, not to a goal
         self.stage, self.timer, self.lift_z, self.in_stage, self.last_eef = 0, 0, None, 0, None
         self.wanted, self.top_z, self.grasp, self.held, self.release_z = None, None, None, None, None
-        self.chosen_at, self.backing, self.entry = None, None, None
+        self.chosen_at, self.backing, self.entry, self.last_centre, self.failed_turn = None, None, None, None, None
+        self.best_approach, self.since_better = (np.inf, np.inf), 0  # an approach's closest offset and turn so far
         self.gap_open, self.gap_held, self.last_gap, self.regrasps = scene.open_gap(), None, np.inf, 0
         self.blocked = []  # rim spots (offsets from the object) whose descent a wall stopped
         self.drawer_top = None if self.aside else drawer_top(scene, destination)
@@ -168,7 +172,11 @@ class PickPlace:
         """The gripper orientation this primitive holds, chosen from the object's shape and its neighbours at its
         first step, and again while the object moves (settling, sliding off a support) before the descent."""
         centre = self.scene.entity_pose(self.obj)[0]
-        settling = self.stage == 0 and self.chosen_at is not None and np.linalg.norm(centre - self.chosen_at) > 0.01
+        moving = self.regrasps > 0 and self.last_centre is not None and np.linalg.norm(
+            centre - self.last_centre) > REST_STEP  # a retry's object falling back (tilted: a bowl's rim looks a handle)
+        self.last_centre = centre
+        settling = self.stage == 0 and self.chosen_at is not None and (
+            np.linalg.norm(centre - self.chosen_at) > 0.01 or moving)
         if self.wanted is None or settling:  # chosen again while the object still moves before the descent
             self.chosen_at = centre
             points = self.scene.entity_points(self.obj)
@@ -176,12 +184,13 @@ class PickPlace:
             self.grasp = choose_grasp(points, self.scene.obstacle_points(self.obj), centre=centre + self.style.offset,
                                       finger_axis=finger_axis(self.down), rng=self.style.rng,
                                       parts=self.scene.entity_parts(self.obj), blocked=self.blocked,
-                                      near=None if self.front is None else self.front[:2])
+                                      near=None if self.front is None else self.front[:2], prefer_turn=self.failed_turn)
             jitter = self.style.yaw_jitter
             self.wanted = yawed(self.down, self.grasp.turn + float(self.style.rng.uniform(-jitter, jitter)))
-        if self.backing is None:  # a large turn far out (after a drawer) twists a stretched arm: it waits
+        if self.backing is None:  # a large turn far out (after a drawer) twists a stretched arm: it waits (a retry's
+            # turn stays near the one the wrist holds, grasping.RETRY_TURN)
             far = np.linalg.norm(self.home[:2] - self.scene.robot_state()[:2]) > FAR_OUT
-            self.backing = bool(far and np.linalg.norm(orientation_error(current_xyzw, self.wanted)) > 0.3)
+            self.backing = bool(far and not self.regrasps and np.linalg.norm(orientation_error(current_xyzw, self.wanted)) > 0.3)
             self.entry = current_xyzw.copy()
         return self.entry if self.backing else self.wanted
 
@@ -237,7 +246,14 @@ class PickPlace:
                 target = transit(eef, hover, self.scene.obstacle_points(self.obj), self.home)
             else:
                 target = eef
-            reached = np.linalg.norm(hover - eef) < 0.01 * self.tolerance and turn_left < 0.05
+            off = np.linalg.norm(hover - eef)
+            if off < self.best_approach[0] - 0.001 or turn_left < self.best_approach[1] - 0.01:
+                self.best_approach, self.since_better = (min(off, self.best_approach[0]),
+                                                         min(turn_left, self.best_approach[1])), 0
+            self.since_better += 1
+            stuck = self.since_better > STUCK_STEPS and off < 0.02 * self.tolerance and turn_left < STUCK_TURN
+            reached = off < 0.01 * self.tolerance and turn_left < 0.05 or stuck  # stuck: the arm at a limit of its
+            # reach or wrist, short of the hover; it grasps from there
         elif name == "descend":
             target = np.array([spot[0], spot[1], obj[2] + self.grasp.height])
             reached = np.linalg.norm(target - eef) < 0.008
@@ -275,10 +291,11 @@ class PickPlace:
         blocked = name == "descend" and stalled and self.grasp.rim and eef[2] - target[2] > HIGH_STALL
         if blocked:  # a finger on a wall around the object, well above the rim: another side, without closing
             self.blocked.append(self.grasp.offset)
-        if (blocked or name in ("grasp", "lift") and (reached or name == "lift") and self.scene.finger_gap() < EMPTY_GAP) and (
-                self.regrasps < MAX_REGRASPS):  # closed on nothing, or it slipped out: open, choose again, retry
+        if (blocked or (name == "grasp" and reached or name in ("lift", "carry", "lower")) and self.scene.finger_gap() < EMPTY_GAP) and (
+                self.regrasps < MAX_REGRASPS):  # closed on nothing, or it slipped out (also on the way): open, choose again, retry
             self.stage, self.timer, self.in_stage, self.wanted, self.backing = 0, 0, 0, None, None
-            self.regrasps += 1
+            self.regrasps, self.failed_turn = self.regrasps + 1, self.grasp.turn
+            self.best_approach, self.since_better = (np.inf, np.inf), 0
             return towards(eef, np.r_[eef[:2], eef[2] + 0.02], s.gain), -1.0
         if reached or stalled or self.in_stage > STAGE_LIMIT:
             if name == "grasp":

@@ -19,6 +19,7 @@ THIN_TOP = 0.025  # metres: a top narrower than this every way is a neck the pal
 HANDLE_OUT, HANDLE_WIDTH = 1.4, 0.03  # a handle reaches this many times the body's radius out, this thin (m)
 MAX_TURN = 1.1  # radians of wrist turn a grasp keeps within where it can (the arm stalls near its joint limits)
 BLOCKED_RADIUS = 0.03  # metres about a rim spot whose descent was blocked within which no rim spot is tried again
+RETRY_TURN = 0.3  # radians: a retry's grasp keeps its turn within this of the failed one's where it can
 
 
 @dataclass(frozen=True)
@@ -66,14 +67,18 @@ def handle_grasp(parts: list[np.ndarray], *, centre: np.ndarray, finger_axis: fl
 
 def choose_grasp(points: np.ndarray, obstacles: np.ndarray, *, centre: np.ndarray, finger_axis: float,
                  rng: np.random.Generator, parts: list[np.ndarray] | None = None,
-                 blocked: list[np.ndarray] = (), near: np.ndarray | None = None) -> Grasp:
+                 blocked: list[np.ndarray] = (), near: np.ndarray | None = None,
+                 prefer_turn: float | None = None) -> Grasp:
     """A grasp of an object with hull corners ``points`` [n, 3] at ``centre`` among ``obstacles`` [m, 3] (the
     other objects' corners). An object the fingers close across is grasped at its centre, across a side it
     fits; a wider one (a bowl) by its rim, closing across the wall. Of the closing directions, those whose hand
     footprints keep clear of taller neighbours; narrow sides first; equally good ones drawn at random. With the
     object's ``parts`` (per collision geom), a wide object with a handle is taken by it (``handle_grasp``).
     ``blocked``: offsets of rim spots whose descent stopped high (a finger on a wall); rim spots within
-    ``BLOCKED_RADIUS`` of one are left out while others remain."""
+    ``BLOCKED_RADIUS`` of one are left out while others remain. ``prefer_turn``: a retry's failed turn; of equally
+    good grasps, those within ``RETRY_TURN`` of it (modulo pi) where any, in place of ``MAX_TURN``'s rule (the
+    wrist, turned for the first grasp, stays where it is: a retry turned the long way round spent 80 steps backing
+    off to turn)."""
     angles = np.linspace(0.0, 2 * np.pi, 72, endpoint=False)
     along = np.stack([np.cos(angles), np.sin(angles)], 1)  # [K, 2] closing directions
     across = np.stack([-along[:, 1], along[:, 0]], 1)
@@ -113,8 +118,11 @@ def choose_grasp(points: np.ndarray, obstacles: np.ndarray, *, centre: np.ndarra
     if not clear.any():  # no clear grasp: the most clearance among those that fit
         clear = fits & (clearance >= clearance[fits].max())
     best = clear & (widths <= ROUND * widths[clear].min())
-    if (best & (np.abs(turns) <= MAX_TURN)).any():  # of equally good grasps, those the wrist turns to easily
-        best &= np.abs(turns) <= MAX_TURN
+    near = np.abs(turns) <= MAX_TURN  # of equally good grasps, those the wrist turns to easily; on a retry those
+    if prefer_turn is not None:       # near the turn it holds (it got there)
+        near = np.abs((turns - prefer_turn + np.pi / 2) % np.pi - np.pi / 2) <= RETRY_TURN
+    if (best & near).any():
+        best &= near
     k = int(rng.choice(np.flatnonzero(best)))
     return Grasp(turn=float(turns[k]), offset=spots[k], height=float(height - centre[2]),
                  rim=rim)

@@ -445,7 +445,7 @@ def test_the_bowl_is_put_in_the_bottom_drawer_and_the_drawer_pushed_shut():
     """LIBERO-10 task 3 by LIBERO's own check within its horizon, from two starts that failed before: one where
     the rim grasp on the bowl's far side carried the hand under the cabinet (the arm stretched, stalled), one where
     the bowl, placed at the region's centre, jammed under the middle drawer. The bowl is held by its side toward
-    the drawer's front, and the push ends with the drawer in LIBERO's closed range."""
+    the drawer's front (a retry's grasp too), and the push ends with the drawer in LIBERO's closed range."""
     from corde_rl.tasks.libero.articulation import drawer_out
     from corde_rl.tasks.libero.demonstrator import start_seed
 
@@ -456,8 +456,10 @@ def test_the_bowl_is_put_in_the_bottom_drawer_and_the_drawer_pushed_shut():
     for seed, k in ((0, 2), (2, 4)):
         scene.reset_sampled(start_seed(seed, 3, k))
         front = drawer_out(scene, region)
+        grasps.clear()
         recorded_episode(scene, "libero_10", 3, seed, k, PickPlace, "act", lambda self, eef: grasps.append(self.grasp))
-        assert grasps[-1].rim and grasps[-1].offset @ front[:2] > 0.02
+        assert grasps[0].rim and grasps[0].offset @ front[:2] > 0.02
+        assert all(g.rim and g.offset @ front[:2] >= 0 for g in grasps)  # a retry's too (a blocked spot left out)
         assert scene.goal_status() == [True, True]
     scene.close()
 

@@ -131,3 +131,15 @@ def test_a_retry_preference_gives_way_where_no_grasp_near_it_fits():
     g = choose_grasp(cheese, np.zeros((0, 3)), centre=np.zeros(3), finger_axis=0.0, rng=np.random.default_rng(0),
                      prefer_turn=0.0)  # along x: too wide for the fingers
     assert abs(np.sin(closing_angle(g, 0.0))) > 0.99
+
+
+def test_a_blocked_rim_spot_is_left_out_on_the_side_asked_for():
+    angles = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    ring = np.concatenate([box([0.05 * np.cos(a), 0.05 * np.sin(a), 0.025], [0.004, 0.004, 0.025]) for a in angles])
+    front = np.array([0.0, -1.0])
+    blocked = [np.array([0.0, -0.046])]  # the front-most spot
+    for s in range(20):
+        g = choose_grasp(ring, np.zeros((0, 3)), centre=np.zeros(3), finger_axis=0.0, rng=np.random.default_rng(s),
+                         near=front, blocked=blocked)
+        assert g.offset @ front >= 0  # still the front half (the far side jams the hand under a cabinet)
+        assert np.linalg.norm(g.offset - blocked[0]) > 0.03

@@ -104,7 +104,7 @@ def choose_grasp(points: np.ndarray, obstacles: np.ndarray, *, centre: np.ndarra
             fits &= spots @ near >= 0
         if len(blocked):
             free = np.linalg.norm(spots[:, None] - np.asarray(blocked)[None], axis=-1).min(1) > BLOCKED_RADIUS
-            fits = free if free.any() else fits
+            fits = fits & free if (fits & free).any() else fits  # on ``near``'s side still
     clearance = np.full(len(angles), np.inf)
     for half_length, half_width, rise in HAND_FOOTPRINTS:
         high = obstacles[obstacles[:, 2] > height + rise, :2] - centre[:2]

@@ -33,6 +33,11 @@ def main() -> None:
     parser.add_argument("--stages", action="store_true", help="print each episode's steps per stage")
     parser.add_argument("--as-build", type=int, metavar="N", help="replay a demonstrations build's tries until N kept")
     args = parser.parse_args()
+    n_tasks = len(suite_tasks(args.suite))
+    if args.tasks and not all(0 <= t < n_tasks for t in args.tasks):
+        parser.error(f"--tasks {args.tasks}: {args.suite} has tasks 0 to {n_tasks - 1}")
+    if args.as_build is not None and args.as_build < 1:
+        parser.error(f"--as-build {args.as_build}: the demonstrations to keep per task must be at least 1")
     horizon = args.horizon or HORIZONS[args.suite]
     if args.as_build:
         return replay_build(args, horizon)
@@ -71,11 +76,11 @@ def main() -> None:
 
 def replay_build(args, horizon: int) -> None:
     """Each chosen task as a demonstrations build runs it (its order of starts and manners), alone."""
-    start = time.perf_counter()
-    for spec in suite_tasks(args.suite):
+    start, specs = time.perf_counter(), suite_tasks(args.suite)
+    for spec in specs:
         if args.tasks and spec.index not in args.tasks:
             continue
-        per_task = [args.as_build if t == spec.index else 0 for t in range(len(suite_tasks(args.suite)))]
+        per_task = [args.as_build if t == spec.index else 0 for t in range(len(specs))]
         _, stats = demonstrations(args.suite, per_task=per_task, seed=args.seed, max_steps=horizon, cfg=DEMO_DEFAULTS,
                                   entity_slots=ENTITY_SLOTS[args.suite], joint_slots=JOINT_SLOTS[args.suite],
                                   neighbour_slots=NEIGHBOUR_SLOTS[args.suite])

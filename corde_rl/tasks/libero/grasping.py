@@ -118,11 +118,11 @@ def choose_grasp(points: np.ndarray, obstacles: np.ndarray, *, centre: np.ndarra
     if not clear.any():  # no clear grasp: the most clearance among those that fit
         clear = fits & (clearance >= clearance[fits].max())
     best = clear & (widths <= ROUND * widths[clear].min())
-    near = np.abs(turns) <= MAX_TURN  # of equally good grasps, those the wrist turns to easily; on a retry those
-    if prefer_turn is not None:       # near the turn it holds (it got there)
-        near = np.abs((turns - prefer_turn + np.pi / 2) % np.pi - np.pi / 2) <= RETRY_TURN
-    if (best & near).any():
-        best &= near
+    easy_turn = np.abs(turns) <= MAX_TURN  # of equally good grasps, those the wrist turns to easily; on a retry
+    if prefer_turn is not None:            # those near the turn it holds (it got there)
+        easy_turn = np.abs((turns - prefer_turn + np.pi / 2) % np.pi - np.pi / 2) <= RETRY_TURN
+    if (best & easy_turn).any():
+        best &= easy_turn
     k = int(rng.choice(np.flatnonzero(best)))
     return Grasp(turn=float(turns[k]), offset=spots[k], height=float(height - centre[2]),
                  rim=rim)

@@ -43,6 +43,10 @@ KIND_SOURCES = {
               "corde_rl.data.replay"),
     "vdd": ("corde_rl.training.vdd", "corde_rl.policies.vdd", "corde_rl.data.replay"),
 }
+# the Builder methods that build each kind: with what they reach (and the module's own functions) they key it,
+# the other kinds' methods do not (corde_rl.utils.source_hash.pruned_text)
+KIND_BUILDERS = {"demos": ("demos",), "teacher": ("teacher",), "concepts": ("concept_encoder",),
+                 "corde": ("corde", "grown_corde"), "vdd": ("vdd",)}
 
 
 def resolve_device(name: str = "auto") -> torch.device:
@@ -210,7 +214,7 @@ class Builder:
     def code(self, kind: str) -> dict:
         """The code identity of ``kind`` (its source hash and package versions)."""
         roots = KIND_SOURCES[kind] + ((type(self.task).__module__,) if kind == "demos" else ())
-        return code_identity(roots, shallow=("corde_rl.builders",))
+        return code_identity(roots, shallow=(("corde_rl.builders", "Builder", KIND_BUILDERS[kind]),))
 
     def _cached(self, kind: str, *, config, build, upstream=None, rebuild: bool = False, collective: bool = True):
         rebuild = rebuild or kind in self.retrain or "all" in self.retrain
@@ -367,6 +371,7 @@ class Builder:
             seed_everything(config.run.seed)
             common = dict(n_obs_steps=config.data.n_obs_steps, n_concepts=c.n_concepts, steps=c.steps, lr=c.lr,
                           d_model=c.d_model, device=self.device, progress=self.progress, logger=self.logger,
+                          blind_tail=self.task_id_tail() if c.task_blind else 0,
                           checkpoint=self.checkpoint_spec(resume, "concepts", key))
             buffer = self.replay_buffer(shard=False)  # replicated on every rank (corde_rl.concepts.training)
             if c.kind == "autocgp":
@@ -381,6 +386,13 @@ class Builder:
         encoder = load_checkpoint(art.path / "encoder.pt", map_location=self.device, expect_kind=c.kind,
                                   expect_task=self.task.name, expect_config=key)[0].eval().requires_grad_(False)
         return self._made_by(encoder, "concepts", art)
+
+    def task_id_tail(self) -> int:
+        """The observation dims a task-blind concept encoder leaves out: the task's one-hot."""
+        tail = self.task.task_id_dims
+        if tail == 0:
+            raise ValueError(f"concepts.task_blind=true: task '{self.task.name}' has no task id in its observation")
+        return tail
 
     # CoRDE
     def distill_config(self, distill=None):

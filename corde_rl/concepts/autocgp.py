@@ -18,11 +18,13 @@ from corde_rl.utils.registry import register_kind
 @register_kind("autocgp")
 class AutoCGPEncoder(HistoryTransformer):
     def __init__(self, *, obs_dim: int, n_obs_steps: int, n_concepts: int = 8, d_model: int = 64,
-                 n_layers: int = 2, n_heads: int = 4, tau: float = 0.1, codebook_decay: float = 0.99):
+                 n_layers: int = 2, n_heads: int = 4, tau: float = 0.1, codebook_decay: float = 0.99,
+                 blind_tail: int = 0):
         super().__init__(obs_dim=obs_dim, n_obs_steps=n_obs_steps, n_concepts=n_concepts, tau=tau, d_model=d_model,
-                         n_layers=n_layers, n_heads=n_heads)
+                         n_layers=n_layers, n_heads=n_heads, blind_tail=blind_tail)
         self.hparams = dict(obs_dim=obs_dim, n_obs_steps=n_obs_steps, n_concepts=n_concepts, d_model=d_model,
-                            n_layers=n_layers, n_heads=n_heads, tau=tau, codebook_decay=codebook_decay)
+                            n_layers=n_layers, n_heads=n_heads, tau=tau, codebook_decay=codebook_decay,
+                            blind_tail=blind_tail)
         self.codebook_decay = codebook_decay
         self.key = nn.Linear(d_model, d_model)
         self.register_buffer("codebook", F.normalize(torch.randn(n_concepts, d_model), dim=-1))
@@ -53,7 +55,7 @@ class AutoCGPLoss(nn.Module):
         d = encoder.codebook.shape[1]
         head = lambda out: nn.Sequential(nn.Linear(d + obs_dim, hidden), nn.Mish(), nn.Linear(hidden, out))  # noqa: E731
         self.action_head, self.goal_head = head(horizon * action_dim), head(obs_dim)
-        self.recon_head = nn.Sequential(nn.Linear(d, hidden), nn.Mish(), nn.Linear(hidden, obs_dim))
+        self.recon_head = nn.Sequential(nn.Linear(d, hidden), nn.Mish(), nn.Linear(hidden, encoder.seen_dim))
         self.balance_weight = balance_weight
 
     def forward(self, observation, action_norm, goal) -> dict:
@@ -67,7 +69,7 @@ class AutoCGPLoss(nn.Module):
         losses = {
             "action": F.mse_loss(self.action_head(ctx), action_norm.flatten(1)),
             "goal": F.mse_loss(self.goal_head(ctx), enc.normalize(goal)),
-            "recon": F.mse_loss(self.recon_head(code), state),
+            "recon": F.mse_loss(self.recon_head(code), state[:, :enc.seen_dim]),  # not the task id it cannot see
         }
         usage = probs.mean(0)
         # balanced usage (high entropy of the mean) with confident samples (low mean entropy)

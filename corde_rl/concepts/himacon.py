@@ -20,11 +20,11 @@ from corde_rl.utils.registry import register_kind
 @register_kind("himacon")
 class HiMaConEncoder(HistoryTransformer):
     def __init__(self, *, obs_dim: int, n_obs_steps: int, n_concepts: int = 8, d_model: int = 64,
-                 n_layers: int = 2, n_heads: int = 4, d_concept: int = 16, tau: float = 0.1):
+                 n_layers: int = 2, n_heads: int = 4, d_concept: int = 16, tau: float = 0.1, blind_tail: int = 0):
         super().__init__(obs_dim=obs_dim, n_obs_steps=n_obs_steps, n_concepts=n_concepts, tau=tau, d_model=d_model,
-                         n_layers=n_layers, n_heads=n_heads)
+                         n_layers=n_layers, n_heads=n_heads, blind_tail=blind_tail)
         self.hparams = dict(obs_dim=obs_dim, n_obs_steps=n_obs_steps, n_concepts=n_concepts, d_model=d_model,
-                            n_layers=n_layers, n_heads=n_heads, d_concept=d_concept, tau=tau)
+                            n_layers=n_layers, n_heads=n_heads, d_concept=d_concept, tau=tau, blind_tail=blind_tail)
         self.head = nn.Linear(d_model, d_concept)
         self.register_buffer("centroids", F.normalize(torch.randn(n_concepts, d_concept), dim=-1))
 

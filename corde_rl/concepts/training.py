@@ -52,11 +52,11 @@ def future_histories(dataset, n_obs_steps: int, offset: int) -> torch.Tensor:
 
 
 def train_autocgp(dataset, buffer, *, n_obs_steps: int, horizon: int, n_concepts: int, steps: int,
-                  goal_offset: int = 20, lr: float = 1e-3, d_model: int = 64, device="cpu",
+                  goal_offset: int = 20, lr: float = 1e-3, d_model: int = 64, device="cpu", blind_tail: int = 0,
                   progress: bool = True, logger=None, log_every: int = 100, checkpoint=None) -> AutoCGPEncoder:
     obs_dim, action_dim = dataset["observation"].shape[-1], dataset["action"].shape[-1]
     encoder = AutoCGPEncoder(obs_dim=obs_dim, n_obs_steps=n_obs_steps, n_concepts=n_concepts,
-                             d_model=d_model).to(device)
+                             d_model=d_model, blind_tail=blind_tail).to(device)
     encoder.set_normalizer(dataset["observation"].to(device))
     loss = AutoCGPLoss(encoder, action_dim=action_dim, horizon=horizon, obs_dim=obs_dim).to(device)
     action_low = dataset["action"].min(0).values.to(device)
@@ -76,11 +76,11 @@ def train_autocgp(dataset, buffer, *, n_obs_steps: int, horizon: int, n_concepts
 
 def train_himacon(dataset, buffer, *, n_obs_steps: int, n_concepts: int, steps: int, horizons=(5, 10, 20),
                   modalities=((0, 2), (2, 4)), lr: float = 1e-3, d_model: int = 64, d_concept: int = 16,
-                  coherence: float = 0.5, device="cpu", progress: bool = True, seed: int = 0, logger=None,
+                  coherence: float = 0.5, device="cpu", blind_tail: int = 0, progress: bool = True, seed: int = 0, logger=None,
                   log_every: int = 100, checkpoint=None) -> HiMaConEncoder:
     obs_dim = dataset["observation"].shape[-1]
     encoder = HiMaConEncoder(obs_dim=obs_dim, n_obs_steps=n_obs_steps, n_concepts=n_concepts, d_model=d_model,
-                             d_concept=d_concept).to(device)
+                             d_concept=d_concept, blind_tail=blind_tail).to(device)
     encoder.set_normalizer(dataset["observation"].to(device))
     loss = HiMaConLoss(encoder, obs_dim=obs_dim, modalities=tuple(map(tuple, modalities)), horizons=tuple(horizons),
                        coherence=coherence).to(device)

@@ -34,8 +34,9 @@ MODEL_KINDS = {  # denoiser kind -> its settings and their defaults (DiffusionTr
     "mlp": {"hidden": 256, "n_layers": 4},
 }
 CONCEPT_SETTINGS = {  # concepts.kind -> the settings it reads (recipes/config/concepts/<kind>.yaml)
-    "autocgp": ("kind", "n_concepts", "steps", "goal_offset", "lr", "d_model"),
-    "himacon": ("kind", "n_concepts", "steps", "lr", "d_model", "d_concept", "horizons", "modalities", "coherence"),
+    "autocgp": ("kind", "n_concepts", "steps", "goal_offset", "lr", "d_model", "task_blind"),
+    "himacon": ("kind", "n_concepts", "steps", "lr", "d_model", "d_concept", "horizons", "modalities", "coherence",
+                "task_blind"),
     "oracle": ("kind", "n_concepts"),
     "none": ("kind", "n_concepts"),
 }
@@ -221,6 +222,7 @@ class ConceptsConfig(Config):
     horizons: tuple[int, ...] = (5, 10, 20)
     modalities: tuple[tuple[int, int], ...] = ((0, 2), (2, 4))
     coherence: float = 0.5
+    task_blind: bool = False  # the encoder does not see the observation's task id tail (Task.task_id_dims)
 
     def check(self) -> None:
         one_of(self, "kind", CONCEPT_KINDS)

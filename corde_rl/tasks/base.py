@@ -42,6 +42,7 @@ class Task(ABC):
     max_envs: ClassVar[int | None] = None  # evaluation runs blocks of at most this many envs (memory); None: all at once
     eval_skip_finished: ClassVar[bool] = False  # evaluation plans no more for envs whose scored episode ended
     group_key: ClassVar[str | None] = None  # an env output [N] (int64) naming each row's sub-task, if any
+    task_id_dims: int = 0  # the observation's last dims that hold the task id (a one-hot); 0: none
     last_demo_stats: dict = {}  # what ``demonstrations`` reports beside the episodes (e.g. success before filtering)
 
     def __init_subclass__(cls, **kwargs):

@@ -5,7 +5,8 @@ functions) of the root modules through the project's own packages (``corde_rl``,
 hashes the contents of every file reached. A package's ``__init__`` counts only when it is imported
 itself (``from corde_rl.diffusion import ...``), not as the parent of a submodule, so an artefact does
 not depend on every sibling a package re-exports. ``shallow`` roots count with their own text only
-(the builders, whose imports reach evaluation and reports). ``NOT_RUN_BY`` names modules a root imports but
+(the builders, whose imports reach evaluation and reports), or by the part of their text one kind's entry
+methods reach (``pruned_text``: editing how CoRDE is built does not retrain every teacher). ``NOT_RUN_BY`` names modules a root imports but
 never runs (the teacher's samplers): left out of that root's closure. Each file is read once per process
 (``file_bytes``; ``warm()`` reads the project's files at once, as ``corde_rl.utils.run_record`` does when a recipe
 imports it): a long run keys what it builds late by the code it loaded at its start, even when the checkout
@@ -119,13 +120,50 @@ def package_versions(external=()) -> dict[str, str]:
     return out
 
 
+def reached_methods(cls: ast.ClassDef, entries) -> set[str]:
+    """The methods of ``cls`` that ``entries`` (and ``__init__``) reach through ``self.<method>`` references."""
+    methods = {f.name: f for f in cls.body if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))}
+    seen, todo = set(), [name for name in ("__init__", *entries) if name in methods]
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        todo.extend(node.attr for node in ast.walk(methods[name]) if isinstance(node, ast.Attribute)
+                    and isinstance(node.value, ast.Name) and node.value.id == "self" and node.attr in methods)
+    return seen
+
+
+def pruned_text(module: str, class_name: str, entries) -> bytes:
+    """``module``'s text without the methods of ``class_name`` that its ``entries`` methods do not reach: the part
+    of a many-artefact builder that shapes one kind of artefact (its other kinds' methods change freely)."""
+    text = file_bytes(module_file(module)).decode()
+    cls = next((n for n in ast.parse(text).body if isinstance(n, ast.ClassDef) and n.name == class_name), None)
+    if cls is None:
+        raise ValueError(f"source_hash: module '{module}' has no class '{class_name}'")
+    missing = [e for e in entries if not any(getattr(f, "name", None) == e for f in cls.body)]
+    if missing:
+        raise ValueError(f"source_hash: class '{class_name}' of '{module}' has no method {missing[0]!r}")
+    kept = reached_methods(cls, entries)
+    lines = text.splitlines(keepends=True)
+    for f in sorted((f for f in cls.body if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))
+                     and f.name not in kept), key=lambda f: -f.lineno):
+        first = min([f.lineno] + [d.lineno for d in f.decorator_list]) - 1
+        del lines[first:f.end_lineno]
+    return "".join(lines).encode()
+
+
 def code_identity(roots, shallow=()) -> dict:
-    """{"source": hash of the files reached, "files": how many, "versions": {package: version}}."""
+    """{"source": hash of the files reached, "files": how many, "versions": {package: version}}. A ``shallow``
+    entry is a module counted by its own text only, or ``(module, class, entry methods)``: that text without the
+    class's methods the entries do not reach (``pruned_text``)."""
     modules, external = closure(tuple(sorted(roots)))
+    pruned = {entry[0]: entry for entry in shallow if not isinstance(entry, str)}
     digest = hashlib.sha256()
-    named = sorted(set(modules) | set(shallow))  # by module name: the same code hashes alike wherever it is checked out
-    for name in named:
-        digest.update(name.encode() + b"\0" + file_bytes(module_file(name)) + b"\0")
+    named = sorted(set(modules) | {e if isinstance(e, str) else e[0] for e in shallow})  # by module name: the
+    for name in named:  # same code hashes alike wherever it is checked out
+        text = pruned_text(*pruned[name]) if name in pruned and name not in modules else file_bytes(module_file(name))
+        digest.update(name.encode() + b"\0" + text + b"\0")
     return {"source": digest.hexdigest()[:12], "files": len(named), "versions": package_versions(external)}
 
 

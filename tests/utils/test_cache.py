@@ -108,6 +108,67 @@ def test_the_source_hash_follows_imports_and_ignores_the_rest(tmp_path, monkeypa
     assert identity() != base
 
 
+def test_a_pruned_shallow_builder_keys_each_kind_by_the_methods_its_entry_reaches(tmp_path, monkeypatch):
+    """Editing how one kind is built (a method only its entry reaches) re-keys that kind, not the others; a shared
+    helper, ``__init__`` or the module's own text re-keys all."""
+    import sys
+
+    from corde_rl.utils import source_hash
+
+    pkg = tmp_path / "corde_envs_probe"
+    monkeypatch.setattr(source_hash, "PROJECT_PACKAGES", ("corde_envs_probe",))
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    body = {"init": "1", "shared": "2", "teacher": "3", "concepts": "4", "top": "5"}
+
+    def write():
+        (pkg / "b.py").write_text(
+            f"TOP = {body['top']}\n\n\nclass B:\n"
+            f"    def __init__(self):\n        self.x = {body['init']}\n\n"
+            f"    def shared(self):\n        return {body['shared']}\n\n"
+            f"    def teacher(self):\n        return self.shared() + {body['teacher']}\n\n"
+            f"    @staticmethod\n    def unused():\n        return 0\n\n"
+            f"    def concepts(self):\n        return self.shared() * {body['concepts']}\n")
+
+    monkeypatch.syspath_prepend(str(tmp_path))
+    sys.modules.pop("corde_envs_probe", None)
+
+    def identities():
+        source_hash.closure.cache_clear()
+        source_hash.module_file.cache_clear()
+        source_hash.file_bytes.cache_clear()
+        return tuple(source_hash.code_identity([], shallow=(("corde_envs_probe.b", "B", (entry,)),))["source"]
+                     for entry in ("teacher", "concepts"))
+
+    write()
+    base = identities()
+    assert base[0] != base[1]
+    for part, changed in (("concepts", (False, True)), ("teacher", (True, False)), ("shared", (True, True)),
+                          ("init", (True, True)), ("top", (True, True))):
+        before = identities()
+        body[part] += "0"
+        write()
+        after = identities()
+        assert tuple(a != b for a, b in zip(after, before)) == changed, part
+    with pytest.raises(ValueError, match="no method 'student'"):
+        source_hash.code_identity([], shallow=(("corde_envs_probe.b", "B", ("student",)),))
+
+
+def test_the_builders_key_each_kind_without_the_other_kinds_methods():
+    """The teacher's key leaves out how the concept encoder and CoRDE are built; CoRDE's covers its teacher's."""
+    import ast
+
+    from corde_rl.builders import KIND_BUILDERS
+    from corde_rl.utils.source_hash import file_bytes, module_file, reached_methods
+
+    tree = ast.parse(file_bytes(module_file("corde_rl.builders")).decode())
+    builder = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "Builder")
+    teacher, corde = reached_methods(builder, KIND_BUILDERS["teacher"]), reached_methods(builder, KIND_BUILDERS["corde"])
+    assert {"teacher", "make_teacher", "demos", "replay_buffer"} <= teacher
+    assert not {"concept_encoder", "corde", "corde_policy", "vdd", "evaluate"} & teacher
+    assert teacher | {"concept_encoder", "corde_policy", "grown_corde"} <= corde
+
+
 def test_a_run_keys_by_the_code_it_loaded_and_records_a_checkout_that_moved(tmp_path, monkeypatch):
     """Files are read once per process (``warm`` at the start): a file changed later in the run leaves the
     identity of what the run builds as it was; a new process sees the change. metrics.json's record names the

@@ -26,6 +26,7 @@ class LiberoTask(Task):
     demos_replayable = False  # each demonstration starts from its own sampled placement
     progress_label = "step of the episode"
     failure_keys = ("partial",)  # truncated with some goal predicates true (LIBERO-10's two-stage goals half done)
+    task_id_dims = N_TASKS  # the one-hot tail
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)

@@ -49,7 +49,8 @@ class MetaWorldTask(Task):
             raise ValueError(f"env.env_names must list distinct Meta-World envs, got {names}")
         self.settings["env_names"] = names
         check_env_names(names)
-        self.obs_dim = MW_OBS_DIM + (len(names) if len(names) > 1 else 0)
+        self.task_id_dims = len(names) if len(names) > 1 else 0  # the one-hot tail (none for one env)
+        self.obs_dim = MW_OBS_DIM + self.task_id_dims
 
     @property
     def groups(self) -> list[str]:

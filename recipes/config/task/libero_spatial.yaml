@@ -14,8 +14,10 @@ model:                # the task id enters as the observation's one-hot tail
   kind: transformer
   d_model: 128
   n_layers: 4
+concepts:             # the learnt encoder does not see the task's one-hot: its concepts follow the stages across tasks
+  task_blind: true    # (seen, not blind: one expert a task; docs/libero.md, 2026-12-25 afternoon)
 optim:
-  steps: 16000       # at 8000 LIBERO-Object's teacher loss still fell (0.026 to 0.013) as the LR reached 0; see docs/libero.md
+  steps: 32000       # at 16000 its teacher reached 0.650 of the fixed starts, its own imitation error (docs/libero.md)
 eval:
   n_episodes: 500     # 50 per task: each of LIBERO's 50 fixed initial states once
   workers: 2          # simulator-bound: one process per core

@@ -15,7 +15,7 @@ model:                # the task id enters as the observation's one-hot tail
   d_model: 128
   n_layers: 4
 concepts:             # the learnt encoder does not see the task's one-hot: its concepts follow the stages across tasks
-  task_blind: true    # (seen, not blind: one expert a task; docs/libero.md, 2026-12-25 afternoon)
+  task_blind: true    # (seen, not blind: one expert a task; docs/libero.md, "2026-12-25, late morning")
 optim:
   steps: 16000       # at 8000 LIBERO-Object's teacher loss still fell (0.026 to 0.013) as the LR reached 0; see docs/libero.md
 eval:

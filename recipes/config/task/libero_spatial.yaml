@@ -15,7 +15,7 @@ model:                # the task id enters as the observation's one-hot tail
   d_model: 128
   n_layers: 4
 concepts:             # the learnt encoder does not see the task's one-hot: its concepts follow the stages across tasks
-  task_blind: true    # (seen, not blind: one expert a task; docs/libero.md, 2026-12-25 afternoon)
+  task_blind: true    # (seen, not blind: one expert a task; docs/libero.md, "2026-12-25, late morning")
 optim:
   steps: 32000       # at 16000 its teacher reached 0.650 of the fixed starts, its own imitation error (docs/libero.md)
 eval:

@@ -15,27 +15,37 @@ def two_phase_data(n=512):
     return obs, action, goal, (y >= 0).long()
 
 
-def test_learns_concepts_that_follow_the_behaviour_and_stay_in_use():
-    torch.manual_seed(0)
-    obs, action, goal, phase = two_phase_data()
-    enc = AutoCGPEncoder(obs_dim=2, n_obs_steps=2, n_concepts=4, d_model=32, n_layers=1, n_heads=2)
+def trained(obs, action, goal, *, blind_tail=0, steps=300):
+    """An AutoCGP encoder trained on the data (eval mode) and its loss module."""
+    enc = AutoCGPEncoder(obs_dim=obs.shape[-1], n_obs_steps=2, n_concepts=4, d_model=32, n_layers=1, n_heads=2,
+                         blind_tail=blind_tail)
     enc.set_normalizer(obs)
-    loss = AutoCGPLoss(enc, action_dim=2, horizon=4, obs_dim=2)
+    loss = AutoCGPLoss(enc, action_dim=2, horizon=4, obs_dim=obs.shape[-1])
     opt = torch.optim.Adam([p for p in loss.parameters() if p.requires_grad], 3e-3)
-    for _ in range(300):
+    for _ in range(steps):
         parts = loss(obs, action, goal)
         opt.zero_grad()
         sum(parts.values()).backward()
         opt.step()
-    enc.eval()
+    return enc.eval(), loss
+
+
+def assert_concepts_split(hard, phase):
+    """No concept is shared by the two behaviours (a concept may split one behaviour)."""
+    for c in hard.unique():
+        share = phase[hard == c].float().mean()
+        assert max(share, 1 - share) >= 0.9, f"concept {int(c)} mixes the behaviours ({share:.2f})"
+
+
+def test_learns_concepts_that_follow_the_behaviour_and_stay_in_use():
+    torch.manual_seed(0)
+    obs, action, goal, phase = two_phase_data()
+    enc, _ = trained(obs, action, goal)
     with torch.no_grad():
         probs = enc(obs)
     assert torch.allclose(probs.sum(-1), torch.ones(len(obs)), atol=1e-5)
     hard = probs.argmax(-1)
-    # no concept is shared by the two behaviours (a concept may split one behaviour)
-    for c in hard.unique():
-        share = phase[hard == c].float().mean()
-        assert max(share, 1 - share) >= 0.9, f"concept {int(c)} mixes the behaviours ({share:.2f})"
+    assert_concepts_split(hard, phase)
     assert len(hard.unique()) >= 2
     assert probs.max(-1).values.mean() > 0.6  # confident assignments
 
@@ -57,26 +67,14 @@ def test_a_task_blind_encoder_ignores_the_task_id_and_still_follows_the_behaviou
     task = torch.nn.functional.one_hot(torch.randint(2, (len(obs),)), 2).float()
     obs = torch.cat([obs, task[:, None].expand(-1, obs.shape[1], -1)], -1)
     goal = torch.cat([goal, task], -1)
-    enc = AutoCGPEncoder(obs_dim=4, n_obs_steps=2, n_concepts=4, d_model=32, n_layers=1, n_heads=2, blind_tail=2)
-    enc.set_normalizer(obs)
-    loss = AutoCGPLoss(enc, action_dim=2, horizon=4, obs_dim=4)
+    enc, loss = trained(obs, action, goal, blind_tail=2)
     assert loss.recon_head[-1].out_features == 2  # it reconstructs what it sees, not the id
-    opt = torch.optim.Adam([p for p in loss.parameters() if p.requires_grad], 3e-3)
-    for _ in range(300):
-        parts = loss(obs, action, goal)
-        opt.zero_grad()
-        sum(parts.values()).backward()
-        opt.step()
-    enc.eval()
     flipped = obs.clone()
     flipped[..., 2:] = 1 - flipped[..., 2:]
     with torch.no_grad():
         probs = enc(obs)
         assert torch.equal(probs, enc(flipped))
-    hard = probs.argmax(-1)
-    for c in hard.unique():
-        share = phase[hard == c].float().mean()
-        assert max(share, 1 - share) >= 0.9, f"concept {int(c)} mixes the behaviours ({share:.2f})"
+    assert_concepts_split(probs.argmax(-1), phase)
 
 
 def test_task_blind_concepts_need_a_task_id_in_the_observation():

@@ -166,15 +166,23 @@ def _from_manifest(final: Path, kind: str, fingerprint: str, built: bool, stale:
                     stable_key=manifest.get("stable_key", ""), stale=stale, content=config_hash(manifest.get("files", {})))
 
 
-def _find_stale(kind_dir: Path, stable_key: str) -> Path | None:
+def _find_stale(kind_dir: Path, stable_key: str, upstream: dict) -> tuple[Path | None, dict]:
+    """The newest intact entry of ``stable_key`` built on the same upstream bytes (``upstream``: the fingerprints
+    this run's key holds), else the newest of any upstream; and {name: (its upstream, this run's)} where they differ."""
     matches = []
     for manifest in kind_dir.glob(f"*/{MANIFEST}"):
         try:
-            if json.loads(manifest.read_text()).get("stable_key") == stable_key and damage(manifest.parent) is None:
-                matches.append(manifest.parent)
+            recorded = json.loads(manifest.read_text())
+            if recorded.get("stable_key") == stable_key and damage(manifest.parent) is None:
+                differ = {k: (recorded.get("upstream", {}).get(k), v) for k, v in upstream.items()
+                          if recorded.get("upstream", {}).get(k) != v}
+                matches.append((not differ, (manifest).stat().st_mtime, manifest.parent, differ))
         except (OSError, ValueError):
             continue
-    return max(matches, key=lambda p: (p / MANIFEST).stat().st_mtime) if matches else None
+    if not matches:
+        return None, {}
+    _, _, found, differ = max(matches, key=lambda m: m[:2])
+    return found, differ
 
 
 def cached(cache_dir: str | Path, kind: str, *, config, build: Callable[[Path, Path], None],
@@ -191,7 +199,8 @@ def cached(cache_dir: str | Path, kind: str, *, config, build: Callable[[Path, P
     with locked(kind_dir / f"{fingerprint}.lock", enabled=strategy.is_main):
         decision, found = "build", None
         if strategy.is_main:
-            decision, found = _decide(final, kind_dir, stable_key, rebuild, reuse_stale)
+            decision, found = _decide(final, kind_dir, stable_key, rebuild, reuse_stale,
+                                      _upstream_keys(upstream)[0])
         decision, found = strategy.broadcast_object((decision, found))
         if decision == "reuse":
             return _from_manifest(final, kind, fingerprint, False)
@@ -203,7 +212,7 @@ def cached(cache_dir: str | Path, kind: str, *, config, build: Callable[[Path, P
     return _from_manifest(final, kind, fingerprint, True)
 
 
-def _decide(final: Path, kind_dir: Path, stable_key: str, rebuild: bool, reuse_stale: bool):
+def _decide(final: Path, kind_dir: Path, stable_key: str, rebuild: bool, reuse_stale: bool, upstream: dict):
     if (final / MANIFEST).exists() and not rebuild:
         problem = damage(final)
         if problem is None:
@@ -212,9 +221,10 @@ def _decide(final: Path, kind_dir: Path, stable_key: str, rebuild: bool, reuse_s
         final.rename(aside)
         warnings.warn(f"cache entry {final} is damaged ({problem}): moved to {aside}, rebuilding", stacklevel=3)
     if reuse_stale and not rebuild:
-        found = _find_stale(kind_dir, stable_key)
+        found, differ = _find_stale(kind_dir, stable_key, upstream)
         if found is not None:
-            warnings.warn(f"reuse_stale: {found} was built by other code than this run's; reused and flagged",
+            other = "".join(f"; and on other {name} ({was}, this run's {now})" for name, (was, now) in differ.items())
+            warnings.warn(f"reuse_stale: {found} was built by other code than this run's{other}; reused and flagged",
                           stacklevel=3)
             return "stale", str(found)
     return "build", None

@@ -277,6 +277,30 @@ def test_reuse_stale_takes_an_entry_of_other_code_and_flags_it(tmp_path):
     assert calls and not fresh.stale
 
 
+def test_reuse_stale_prefers_an_entry_built_on_the_same_upstream_bytes_and_names_one_that_is_not(tmp_path):
+    """Of two stale teachers of one config, the one built on this run's demonstrations is taken even when the other
+    is newer; with neither, the newest is taken and the warning names the upstream that differs."""
+    import os
+
+    demos_a = cached(tmp_path, "demos", config={}, code={"source": "aaa"}, build=writer("d1", []))
+    teacher_a = cached(tmp_path, "teacher", config={}, upstream={"demos": demos_a}, code={"source": "t-old"},
+                       build=writer("ta", []))
+    demos_b = cached(tmp_path, "demos", config={}, code={"source": "bbb"}, build=writer("d2", []))
+    teacher_b = cached(tmp_path, "teacher", config={}, upstream={"demos": demos_b}, code={"source": "t-old"},
+                       build=writer("tb", []))
+    os.utime(teacher_a.path / cache.MANIFEST, (1, 1))  # teacher_b is the newer
+    with pytest.warns(UserWarning, match="reuse_stale") as caught:
+        found = cached(tmp_path, "teacher", config={}, upstream={"demos": demos_a}, code={"source": "t-new"},
+                       build=writer("t", []), reuse_stale=True)
+    assert found.stale and found.path == teacher_a.path and "other demos" not in str(caught[0].message)
+    demos_c = cached(tmp_path, "demos", config={}, code={"source": "ccc"}, build=writer("d3", []))
+    with pytest.warns(UserWarning, match=f"on other demos \\(content:{demos_b.content}, this run's "
+                                         f"content:{demos_c.content}\\)"):
+        found = cached(tmp_path, "teacher", config={}, upstream={"demos": demos_c}, code={"source": "t-new"},
+                       build=writer("t", []), reuse_stale=True)
+    assert found.stale and found.path == teacher_b.path
+
+
 def test_an_upstream_rebuilt_with_other_bytes_rekeys_what_was_built_on_it(tmp_path):
     teacher = cached(tmp_path, "teacher", config={}, build=writer("t", []))
     corde = cached(tmp_path, "corde", config={}, upstream={"teacher": teacher}, build=writer("c", []))

@@ -174,9 +174,9 @@ def _find_stale(kind_dir: Path, stable_key: str, upstream: dict) -> tuple[Path |
         try:
             recorded = json.loads(manifest.read_text())
             if recorded.get("stable_key") == stable_key and damage(manifest.parent) is None:
-                differ = {k: (recorded.get("upstream", {}).get(k), v) for k, v in upstream.items()
-                          if recorded.get("upstream", {}).get(k) != v}
-                matches.append((not differ, (manifest).stat().st_mtime, manifest.parent, differ))
+                built_on = recorded.get("upstream", {})
+                differ = {k: (built_on.get(k), v) for k, v in upstream.items() if built_on.get(k) != v}
+                matches.append((not differ, manifest.stat().st_mtime, manifest.parent, differ))
         except (OSError, ValueError):
             continue
     if not matches:

@@ -39,8 +39,8 @@ KIND_SOURCES = {
     "teacher": ("corde_rl.training.teacher", "corde_rl.data.replay"),
     "concepts": ("corde_rl.concepts.training", "corde_rl.data.replay"),
     "corde": ("corde_rl.training.corde", "corde_rl.modules.pipeline", "corde_rl.modules.mapping_step",
-              "corde_rl.objectives.corde", "corde_rl.policies.corde", "corde_rl.policies.expansion",
-              "corde_rl.data.replay"),
+              "corde_rl.objectives.corde", "corde_rl.objectives.corde_energy", "corde_rl.training.teacher_plans",
+              "corde_rl.policies.corde", "corde_rl.policies.expansion", "corde_rl.data.replay"),
     "vdd": ("corde_rl.training.vdd", "corde_rl.policies.vdd", "corde_rl.data.replay"),
 }
 # the Builder methods that build each kind: with what they reach (and the module's own functions) they key it,
@@ -424,9 +424,13 @@ class Builder:
                            top_k=d.top_k, merged=d.top_k == 1).to(self.device)
 
     def corde_pipeline(self, policy, distill=None):
-        from corde_rl.modules.pipeline import make_corde_pipeline
+        from corde_rl.modules.pipeline import make_corde_energy_pipeline, make_corde_pipeline
 
         d = self.distill_config(distill)
+        if d.objective == "energy":
+            posterior = {k: v for k, v in d.part("posterior").items() if k != "score_evidence"}
+            return make_corde_energy_pipeline(policy, **posterior, samples=d.energy_samples,
+                                              warm_start=d.replan_start, fresh_start=d.fresh_start)
         return make_corde_pipeline(policy, **d.part("posterior"), **d.part("target"))
 
     def corde(self, teacher=None, encoder=None, retrain: bool = False, distill=None):
@@ -437,6 +441,7 @@ class Builder:
         encoder = self.concept_encoder() if encoder is None else self._own(encoder, "concepts")
         d = self.distill_config(distill)
         key = d.cache_key() | {"seed": self.distill_seed(d), "n_concepts": self.config.concepts.n_concepts}
+        key |= self.energy_scheme_key(d)
         weights = None if d.tasks is None else {name: 1.0 for name in d.tasks}
 
         def build(path: Path, resume: Path) -> None:
@@ -457,9 +462,14 @@ class Builder:
         from corde_rl.objectives.corde import CoRDELoss
         from corde_rl.training.corde import train_corde
 
-        loss = CoRDELoss(d.data_weight, d.loss_weighting, teacher.schedule, d.router_target)
         hook = MappingUpdate(policy.prior, alpha=d.mapping_alpha, eta=d.mapping_eta, warmup=mapping_warmup)
         buffer, hooks = self.replay_buffer(d.batch_size, task_weights), [hook]
+        if d.objective == "energy":  # the teacher's own plans, banked; scored by the energy score
+            from corde_rl.objectives.corde_energy import CoRDEEnergyLoss
+
+            loss, buffer = CoRDEEnergyLoss(), self.teacher_plan_buffer(teacher, d, buffer, resume, key["seed"])
+        else:
+            loss = CoRDELoss(d.data_weight, d.loss_weighting, teacher.schedule, d.router_target)
         if d.onpolicy_fraction > 0:  # the student's own warm replans in every batch, from onpolicy_start on
             from corde_rl.training.on_policy import OnPolicyReplans
 
@@ -480,6 +490,44 @@ class Builder:
                                                           steps=d.fuse_steps, progress=self.progress))
         save_checkpoint(path / "corde.pt", policy, kind="corde", config=key, extra={"eval": d.sampling().given()},
                         task=self.task.name)
+
+    def routing_batch(self, teacher, windows: int, distill=None):
+        """``windows`` demonstration windows as the distillation's E-step reads them (for its routing diagnostics):
+        the windows themselves, or, with ``distill.objective=energy``, plan inputs with the teacher's plans."""
+        d = self.distill_config(distill)
+        demos = self.replay_buffer(windows)
+        if d.objective != "energy":
+            return demos.sample().to(self.device)
+        from corde_rl.training.teacher_plans import teacher_plan_bank
+
+        return teacher_plan_bank(teacher, demos, rows=windows, samples=d.energy_targets, fresh_fraction=d.fresh_fraction,
+                                 replan_shift=d.replan_shift, replan_lead=d.replan_lead, scheme=self.teacher_scheme(),
+                                 seed=self.distill_seed(d), progress=self.progress).to(self.device)
+
+    def energy_scheme_key(self, d) -> dict:
+        """With ``distill.objective=energy``: its settings and the teacher's scheme its targets are drawn by."""
+        if d.objective != "energy":
+            return {}
+        return d.part("energy") | {"energy_scheme": self.teacher_scheme()}
+
+    def teacher_scheme(self) -> dict:
+        """The settings of the teacher's ``eval`` scheme its plans are drawn by (the energy objective's targets)."""
+        from corde_rl.training.teacher_plans import SCHEME_KEYS
+
+        return {k: v for k, v in self.eval_sampling().items() if k in SCHEME_KEYS}
+
+    def teacher_plan_buffer(self, teacher, d, demos, resume: Path, seed: int):
+        """``distill.energy_bank`` rows of the teacher's plans at its own ``eval`` scheme (built once, kept in the
+        artefact's resume directory), drawn ``distill.batch_size`` at a time."""
+        from corde_rl.training.teacher_plans import BANK_FILE, bank_buffer, load_or_build_bank, teacher_plan_bank
+
+        scheme = self.teacher_scheme()
+        shape = {"rows": d.energy_bank, "samples": d.energy_targets, "fresh_fraction": d.fresh_fraction,
+                 "replan_shift": d.replan_shift, "replan_lead": d.replan_lead}
+        bank = load_or_build_bank(
+            Path(resume) / BANK_FILE, meta=shape | {"scheme": scheme, "seed": seed},
+            build=lambda: teacher_plan_bank(teacher, demos, **shape, scheme=scheme, seed=seed, progress=self.progress))
+        return bank_buffer(bank.to(self.device), d.batch_size // self.strategy.world_size)
 
     def _load_corde(self, path: Path, d, key: dict | None = None):
         from corde_rl.policies.corde import CoRDEPolicy
@@ -508,7 +556,7 @@ class Builder:
         # the growth keeps the base's E-step, targets, loss, P_CE update and optimiser, with its own budget
         shared = {k: v for concern in GROWTH_CONCERNS for k, v in d.part(concern).items() if k != "steps"}
         key = {"incremental": {k: v for k, v in inc.to_dict().items() if k != "retrain_all" and v is not None},
-               "steps": steps, "old_tasks": list(old_tasks), "seed": seed} | shared
+               "steps": steps, "old_tasks": list(old_tasks), "seed": seed} | shared | self.energy_scheme_key(d)
 
         def build(path: Path, resume: Path) -> None:
             seed_everything(seed)

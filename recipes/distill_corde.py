@@ -57,7 +57,7 @@ def main(cfg: DictConfig) -> dict:
     copy_checkpoint(b.corde_path, run_dir / "corde.pt", {"eval": sampling})  # this run's sampling
     seed_everything(b.config.run.seed)  # the diagnostics' batch: the same whether the artefacts were built or reused
     with torch.no_grad():
-        td = b.corde_pipeline(policy)(b.replay_buffer(int(cfg.diagnostic_windows)).sample().to(device))
+        td = b.corde_pipeline(policy)(b.routing_batch(teacher, int(cfg.diagnostic_windows)))
     routing = routing_diagnostics(td["router_probs"], td["responsibility"])
     mapping = policy.prior.mapping.cpu()
     routing["mapping_information"] = mapping_information(td["concept_probs"].cpu(), mapping)

@@ -25,6 +25,7 @@ LOSS_WEIGHTINGS = ("uniform", "truncated_snr")  # CoRDELoss.WEIGHTINGS
 ROUTER_TARGETS = ("responsibility", "score")  # CoRDELoss.ROUTER_TARGETS
 MAPPING_INITS = ("uniform", "identity", "assignment")  # ConceptPriorNet(mapping_init=...)
 FRESH_TARGETS = ("fresh_start", "pure_noise")  # make_corde_pipeline(fresh_target=...)
+OBJECTIVES = ("score", "energy")  # distill.objective: CoRDELoss on epsilons, CoRDEEnergyLoss on plans
 VDD_GATES = ("sample", "argmax")  # VDDPolicy.GATES
 VDD_BACKBONES = ("own", "trunk")  # VDDPolicy.BACKBONES
 EVAL_BACKENDS = ("multiprocess", "ray")  # corde_rl.evaluation.parallel.BACKENDS
@@ -383,6 +384,10 @@ class DistillConfig(Config):
     replan_start: float = of("target", 0.2)
     replan_shift: int = of("target", 4)
     replan_lead: int | tuple[int, int] | None = of("target", None)  # keyed only when set
+    objective: str = of("energy", "score")  # score: match the teacher's epsilon / ODE endpoint; energy: its plans
+    energy_samples: int = of("energy", 4)    # the student's one-call plans per bank row (m, >= 2)
+    energy_targets: int = of("energy", 8)    # the teacher's plans per bank row (n)
+    energy_bank: int = of("energy", 8192)    # bank rows (demonstration windows turned into plan inputs)
     onpolicy_fraction: float = of("onpolicy", 0.0)
     onpolicy_start: int = of("onpolicy", 1000)
     onpolicy_every: int = of("onpolicy", 250)
@@ -415,7 +420,8 @@ class DistillConfig(Config):
         return {f.name: to_plain(getattr(self, f.name)) for f in dataclasses.fields(self)
                 if f.metadata.get("key", True) and not (f.name == "tasks" and self.tasks is None)
                 and not (f.name == "fuse_steps" and self.fuse_steps == 0)
-                and not (f.name == "replan_lead" and self.replan_lead is None)}  # unset: the keys of before
+                and not (f.name == "replan_lead" and self.replan_lead is None)  # unset: the keys of before
+                and not (f.metadata.get("concern") == "energy" and self.objective == "score")}
 
     def check(self) -> None:
         at_least(self, "seed", low=0, null="the run's seed")
@@ -450,6 +456,13 @@ class DistillConfig(Config):
         at_least(self, "fuse_steps", low=0)
         need(self, "fuse_steps", self.fuse_steps == 0 or self.top_k == 1,
              f"needs distill.top_k=1 (the fused router serves the one-call planner), got top_k={self.top_k}")
+        one_of(self, "objective", OBJECTIVES)
+        need(self, "energy_samples", self.energy_samples >= 2, "must be an integer >= 2 (the energy score's spread term)")
+        positive(self, "energy_targets", "energy_bank")
+        if self.objective == "energy":
+            need(self, "onpolicy_fraction", self.onpolicy_fraction == 0, "must be 0 with distill.objective=energy")
+            need(self, "router_target", self.router_target == "responsibility",
+                 "must be responsibility with distill.objective=energy")
         in_unit(self, "onpolicy_fraction")
         at_least(self, "onpolicy_start", low=0)
         need(self, "onpolicy_start", self.onpolicy_fraction == 0 or self.onpolicy_start < self.steps,

@@ -22,6 +22,12 @@ def log_evidence(teacher_eps: torch.Tensor, expert_eps: torch.Tensor, *, router_
     err = (expert_eps - teacher_eps.unsqueeze(1)).pow(2).flatten(2).mean(-1)
     if noise_var is not None:  # score units: sum over the D entries of (eps error / sigma_t)^2
         err = err * expert_eps[0, 0].numel() / noise_var.reshape(-1, 1).clamp_min(torch.finfo(err.dtype).tiny)
+    return evidence_from_errors(err, router_probs=router_probs, temperature=temperature, relative=relative)
+
+
+def evidence_from_errors(err: torch.Tensor, *, router_probs: torch.Tensor, temperature: float,
+                         relative: bool = False) -> torch.Tensor:
+    """Each expert's error [B, K] (>= 0: a squared error, an energy score) -> normalised log r̄ [B, K]."""
     if relative:
         err = err / err.mean(-1, keepdim=True).clamp_min(torch.finfo(err.dtype).tiny)
     log_router = torch.log(router_probs.clamp_min(torch.finfo(router_probs.dtype).tiny))

@@ -15,7 +15,9 @@ then CoRDELoss reads responsibility, expert_eps, teacher_eps, router_logits, and
 from tensordict.nn import TensorDictSequential
 
 from corde_rl.modules.diffusion_steps import NoisingStep, PolicyInputs, TeacherEps
+from corde_rl.modules.energy_steps import EnergyEvidence, ExpertJumps, StudentStarts
 from corde_rl.modules.experts import LoRAExpertEnsemble
+from corde_rl.modules.inference import ObservationInputs
 from corde_rl.modules.routing import EvidenceScorer, PosteriorFuser
 
 FRESH_TARGETS = ("fresh_start", "pure_noise")
@@ -61,5 +63,34 @@ def make_corde_pipeline(policy, *, lambda_max: float = 4.0, lambda_mode: str = "
         LoRAExpertEnsemble(policy.experts),
         EvidenceScorer(evidence_temperature, relative_evidence,
                        score_schedule=teacher.schedule if score_evidence else None),
+        PosteriorFuser(lambda_max, lambda_mode),
+    )
+
+
+def make_corde_energy_pipeline(policy, *, lambda_max: float = 4.0, lambda_mode: str = "confidence",
+                               evidence_temperature: float = 0.1, relative_evidence: bool = True, samples: int = 4,
+                               warm_start: float = 0.3, fresh_start: float = 0.8) -> TensorDictSequential:
+    """The E-step of the distributional distillation, on rows of a teacher-plan bank
+    (``corde_rl.training.teacher_plans``: observation, start_plan, fresh_row, teacher_plans):
+
+        observation -> ObservationInputs obs_norm
+                    -> ConceptPrior      concept_probs, concept_confidence, struct_prior
+                    -> Router            router_logits, router_probs
+        start_plan  -> StudentStarts     student_noisy [B, m, H, A] (a replan's start noised to ``warm_start``,
+                                         a fresh plan's noise at ``fresh_start``), student_timestep
+                    -> ExpertJumps       expert_plans [B, K, m, H, A] (each expert's one-call plans)
+                    -> EnergyEvidence    log_evidence, expert_energy (energy scores against teacher_plans)
+                    -> PosteriorFuser    responsibility, guidance_lambda
+    then ``CoRDEEnergyLoss`` reads responsibility, expert_energy, router_logits; ``MappingUpdate`` as before.
+    """
+    teacher = policy.teacher
+    return TensorDictSequential(
+        ObservationInputs(teacher),
+        policy.concept_prior,
+        policy.router,
+        StudentStarts(teacher, samples=samples, warm_step=teacher.start_step(float(warm_start), "replan_start"),
+                      fresh_step=teacher.start_step(float(fresh_start), "fresh_start")),
+        ExpertJumps(policy),
+        EnergyEvidence(evidence_temperature, relative_evidence),
         PosteriorFuser(lambda_max, lambda_mode),
     )

@@ -23,6 +23,11 @@ from tensordict.nn import dispatch
 from torchrl.objectives import LossModule
 
 
+def router_kl(responsibility: torch.Tensor, log_router: torch.Tensor) -> torch.Tensor:
+    """E[ KL(q* || q_psi) ] over the batch (q* [B, K] detached by the caller, log q_psi [B, K])."""
+    return (torch.special.xlogy(responsibility, responsibility) - responsibility * log_router).sum(-1).mean()
+
+
 class CoRDELoss(LossModule):
     """Examples:
         >>> td = TensorDict({"responsibility": torch.full((4, 3), 1 / 3), "expert_eps": torch.randn(4, 3, 8, 2),
@@ -93,7 +98,7 @@ class CoRDELoss(LossModule):
             loss_expert = loss_expert + self.data_weight * (weight * (q * data).sum(-1)).mean()
         log_router = torch.log_softmax(tensordict.get(self.tensor_keys.router_logits), -1)
         if self.router_target == "responsibility":
-            loss_router = (torch.special.xlogy(q, q) - q * log_router).sum(-1).mean()
+            loss_router = router_kl(q, log_router)
         else:
             shape = log_router.shape + (1,) * (expert_eps.dim() - 2)
             mixture = (log_router.exp().reshape(shape) * expert_eps.detach()).sum(1)

@@ -291,12 +291,30 @@ def test_a_corde_cache_key_is_derived_from_the_schema():
     unkeyed = {f.name for f in dc.fields(DistillConfig) if not f.metadata["key"]}
     assert unkeyed == {"seed", "beta", "top_k", "eval"}
     once_set = {"tasks", "fuse_steps", "replan_lead"}  # keyed once set
-    assert set(base.cache_key()) == {f.name for f in dc.fields(DistillConfig)} - unkeyed - once_set
+    energy = {f.name for f in dc.fields(DistillConfig) if f.metadata["concern"] == "energy"}  # keyed by objective=energy
+    assert energy == {"objective", "energy_samples", "energy_targets", "energy_bank"}
+    assert set(base.cache_key()) == {f.name for f in dc.fields(DistillConfig)} - unkeyed - once_set - energy
+    assert energy <= set(dc.replace(base, objective="energy").cache_key())
     assert base.cache_key() != dc.replace(base, rank=2).cache_key()
     assert base.cache_key() == dc.replace(base, beta=0.0, top_k=2).cache_key()
     assert dc.replace(base, tasks=("reach-v3",)).cache_key()["tasks"] == ["reach-v3"]
     assert dc.replace(base, replan_lead=(0, 4)).cache_key()["replan_lead"] == [0, 4]
     assert base.part("lora") == {"n_experts": 8, "rank": 3, "alpha": 8.0, "lora_mlp": False, "init_b_std": 0.0}
+
+
+def test_the_energy_objective_validates_its_settings(make):
+    from corde_rl.config import validate_config
+
+    built = validate_config(make("distill_corde", "distill=one_step"))
+    d = built["distill"]
+    assert (d.objective, d.replan_start, d.eval.warm_start, d.eval.n_action_steps, d.eval.fresh_nfe) == \
+        ("energy", 0.3, 0.3, 4, 1)
+    for override, message in (("distill.objective=mean", r"^distill\.objective=mean: must be one of"),
+                              ("distill.energy_samples=1", r"^distill\.energy_samples=1: must be an integer >= 2"),
+                              ("distill.onpolicy_fraction=0.5", r"^distill\.onpolicy_fraction=0\.5: must be 0 with"),
+                              ("distill.router_target=score", r"^distill\.router_target=score: must be responsibility")):
+        with pytest.raises(ConfigError, match=message):
+            validate_config(make("distill_corde", "distill=one_step", override))
 
 
 def test_sampling_merges_a_policys_own_scheme_over_the_runs(make):

@@ -16,6 +16,7 @@ concepts:
 distill:
   steps: 10
   batch_size: 16
+  energy_bank: 64
 vdd:
   steps: 10
   batch_size: 16

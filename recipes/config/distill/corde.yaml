@@ -31,6 +31,13 @@ replan_start: 0.2      # match distill.eval.warm_start
 replan_shift: 4        # match the actions executed per plan (distill.eval.n_action_steps)
 replan_lead: null      # how far a replan row's warm plan runs ahead of its observation, in steps: null = replan_shift
                        # (the row's chunk shifted), 0 = the inference shape, [low, high] = drawn per row
+objective: score      # score: experts match the teacher's epsilon (its ODE endpoint, target_steps); energy: each expert's
+                      # one-call plans (m of them per input) are scored against the teacher's own plans from that input
+                      # (its eval scheme, SDE noise included) by the energy score, a proper scoring rule, so the
+                      # student learns the teacher's plan distribution, not its mean (distill=one_step)
+energy_samples: 4     # the student's plans per row (m >= 2)
+energy_targets: 8     # the teacher's plans per row (n), banked once per distillation
+energy_bank: 8192     # bank rows: demonstration windows as replan inputs (fresh_fraction of them fresh plans)
 onpolicy_fraction: 0.0 # share of each batch from the student's own warm replans (DAgger-style; 0: none), rolled
 onpolicy_start: 1000   # out at its distill.eval scheme from this step on, every onpolicy_every steps,
 onpolicy_every: 250    # onpolicy_episodes episodes each time (rows aggregated)

@@ -1,0 +1,87 @@
+"""The teacher's own plans, banked for the distributional (energy) distillation.
+
+Each bank row is a demonstration window turned into the input of one inference plan, with ``samples`` plans the
+teacher's default sampler (its ``eval`` scheme: the SDE's noise included) draws from that input:
+- a replan row (share 1 - ``fresh_fraction``): the plan a replan starts from, ``replan_shift`` actions after the
+  one it replaces (``replanned_from`` the window's chunk, ``replan_lead`` steps ahead), and the teacher's warm replans
+  from it (noised to its ``warm_start``);
+- a fresh row: a zero start plan and the teacher's plans from noise (its fresh scheme).
+Plans are in normalised units. Built once per distillation (the teacher's chains are the costly part), kept in the
+artefact's resume directory, and replayed from a TorchRL buffer.
+"""
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from tqdm.auto import tqdm
+
+from corde_rl.diffusion.plans import replanned_from
+
+BANK_FILE = "teacher_plans.pt"
+SCHEME_KEYS = ("nfe", "sampler", "warm_start", "fresh_start")
+
+
+def teacher_plan_bank(teacher, buffer, *, rows: int, samples: int, fresh_fraction: float, replan_shift: int,
+                      replan_lead: int | None, scheme: dict, seed: int, chunk: int = 2048,
+                      progress: bool = True) -> TensorDict:
+    """-> TensorDict [rows]: observation (raw), start_plan [H, A], fresh_row, teacher_plans [samples, H, A]."""
+    if rows < 1 or samples < 1:
+        raise ValueError(f"the bank needs rows >= 1 and samples >= 1, got rows={rows}, samples={samples}")
+    if scheme.get("warm_start") is None and fresh_fraction < 1.0:
+        raise ValueError("replan rows need the teacher's warm_start (eval.warm_start); it is null")
+    device = next(teacher.parameters()).device
+    generator = torch.Generator(device=device).manual_seed(seed)
+    draws, have = [], 0
+    while have < rows:
+        batch = buffer.sample()
+        draws.append(batch.select("observation", "action"))
+        have += batch.shape[0]
+    demos = torch.cat(draws)[:rows]
+    fresh = (torch.rand(rows, generator=torch.Generator().manual_seed(seed)) < fresh_fraction).to(device)
+    lead = replan_shift if replan_lead is None else replan_lead
+    action = teacher.action_normalizer.normalize(demos["action"])
+    start = torch.where(fresh.reshape(-1, 1, 1), torch.zeros_like(action),
+                        replanned_from(action, replan_shift, lead).clamp(-1, 1))
+    plans = torch.empty(rows, samples, *action.shape[1:], device=action.device)
+    sampling = {k: scheme.get(k) for k in ("nfe", "sampler", "fresh_start")}
+    was_training = teacher.training
+    teacher.eval()
+    try:
+        for is_fresh in (False, True):
+            index = torch.nonzero(fresh == is_fresh).reshape(-1)
+            steps = range(0, index.numel() * samples, chunk)
+            bar = tqdm(steps, desc=f"teacher plans ({'fresh' if is_fresh else 'replan'} rows)", disable=not progress)
+            for begin in bar:
+                flat = torch.arange(begin, min(begin + chunk, index.numel() * samples), device=action.device)
+                row = index[flat // samples]
+                warm = None if is_fresh else teacher.action_normalizer.unnormalize(start[row])
+                plan = teacher.sample_chunk(demos["observation"][row], warm_chunk=warm, generator=generator,
+                                            warm_start=None if is_fresh else scheme["warm_start"], **sampling)
+                plans[row, flat % samples] = teacher.action_normalizer.normalize(plan)
+    finally:
+        teacher.train(was_training)
+    return TensorDict({"observation": demos["observation"], "start_plan": start, "fresh_row": fresh,
+                       "teacher_plans": plans}, batch_size=[rows])
+
+
+def load_or_build_bank(path: Path | None, build, *, meta: dict) -> TensorDict:
+    """The bank saved at ``path`` when it was built with ``meta``; else ``build()``, saved there."""
+    if path is not None and path.is_file():
+        saved = torch.load(path, weights_only=False)
+        if saved.get("meta") == meta:
+            return saved["bank"]
+    bank = build()
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        torch.save({"meta": meta, "bank": bank}, tmp)
+        tmp.replace(path)
+    return bank
+
+
+def bank_buffer(bank: TensorDict, batch_size: int) -> TensorDictReplayBuffer:
+    """Rows of ``bank`` drawn uniformly with replacement, ``batch_size`` at a time."""
+    buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(bank.shape[0], device=bank.device), batch_size=batch_size)
+    buffer.extend(bank)
+    return buffer

@@ -458,7 +458,8 @@ class DistillConfig(Config):
              f"needs distill.top_k=1 (the fused router serves the one-call planner), got top_k={self.top_k}")
         one_of(self, "objective", OBJECTIVES)
         need(self, "energy_samples", self.energy_samples >= 2, "must be an integer >= 2 (the energy score's spread term)")
-        positive(self, "energy_targets", "energy_bank")
+        need(self, "energy_targets", self.energy_targets >= 2, "must be an integer >= 2 (the energy distance's spread term)")
+        positive(self, "energy_bank")
         if self.objective == "energy":
             need(self, "onpolicy_fraction", self.onpolicy_fraction == 0, "must be 0 with distill.objective=energy")
             need(self, "router_target", self.router_target == "responsibility",

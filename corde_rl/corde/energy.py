@@ -6,6 +6,10 @@ the target's whole distribution, where a squared error would learn its mean (a b
 m samples x_i of P and n draws y_j of Q, the unbiased estimate is
 
     ES = 1/(m n) sum_ij ||x_i - y_j|| - 1/(2 m (m - 1)) sum_{i != i'} ||x_i - x_i'||  (>= 0, triangle inequality).
+
+ES keeps the target's own spread, 1/2 E||Y - Y'||, at a perfect match. The energy distance
+D = 2 E||X - Y|| - E||X - X'|| - E||Y - Y'|| = 2 ES - E||Y - Y'|| removes it: D >= 0, zero exactly when P = Q (Székely
+& Rizzo), so it says how far an expert is from the teacher where ES barely tells the experts apart.
 """
 import torch
 
@@ -30,3 +34,13 @@ def energy_score(samples: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
     cross = pairwise_distances(samples, targets).mean((-2, -1))
     spread = pairwise_distances(samples, samples, same=True).sum((-2, -1)) / (m * (m - 1))
     return cross - 0.5 * spread
+
+
+def energy_distance(samples: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+    """samples [..., m, D] (m >= 2), targets [..., n, D] (n >= 2) -> the unbiased estimate of D above [...] (it can
+    fall below 0 by sampling error)."""
+    n = targets.shape[-2]
+    if n < 2:
+        raise ValueError(f"the energy distance needs at least 2 target draws per row (their spread), got {n}")
+    spread = pairwise_distances(targets, targets, same=True).sum((-2, -1)) / (n * (n - 1))
+    return 2 * energy_score(samples, targets) - spread

@@ -9,7 +9,7 @@ plan distribution for that input, scored against the teacher's n by the energy s
 import torch
 from torch import nn
 
-from corde_rl.corde import energy_score, evidence_from_errors
+from corde_rl.corde import energy_distance, energy_score, evidence_from_errors
 from corde_rl.modules.base import CoRDEModule
 from corde_rl.utils.distributed import randn_rows
 
@@ -76,15 +76,19 @@ class _EnergyEvidence(nn.Module):
         self.temperature, self.relative = temperature, relative
 
     def forward(self, teacher_plans, expert_plans, router_probs):
-        score = energy_score(expert_plans.flatten(3), teacher_plans.flatten(2).unsqueeze(1))  # [B, K]
-        log_r = evidence_from_errors(score.detach(), router_probs=router_probs.detach(), temperature=self.temperature,
+        targets = teacher_plans.flatten(2).unsqueeze(1)
+        score = energy_score(expert_plans.flatten(3), targets)  # [B, K]
+        with torch.no_grad():  # the evidence: each expert's energy distance, 0 at a perfect match (ES is not)
+            distance = energy_distance(expert_plans.flatten(3), targets).clamp_min(0)
+        log_r = evidence_from_errors(distance, router_probs=router_probs.detach(), temperature=self.temperature,
                                      relative=self.relative)
         return log_r, score
 
 
 class EnergyEvidence(CoRDEModule):
-    """teacher_plans [B, n, H, A], expert_plans, router_probs -> log_evidence [B, K] (no gradient) and
-    expert_energy [B, K]: each expert's energy score against the teacher's plans (with gradient, the M-step's)."""
+    """teacher_plans [B, n, H, A], expert_plans, router_probs -> log_evidence [B, K] (no gradient; from each expert's
+    energy distance to the teacher's plans, clipped at 0) and expert_energy [B, K]: each expert's energy score against
+    them (with gradient, the M-step's; the same gradient as the distance's)."""
 
     def __init__(self, temperature: float = 0.1, relative: bool = True,
                  in_keys=("teacher_plans", "expert_plans", "router_probs"), out_keys=("log_evidence", "expert_energy")):

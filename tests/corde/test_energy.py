@@ -3,7 +3,7 @@ distribution's spread where a squared error collapses it to the mean."""
 import pytest
 import torch
 
-from corde_rl.corde import energy_score
+from corde_rl.corde import energy_distance, energy_score
 
 
 def test_two_samples_one_target_by_hand():
@@ -65,3 +65,16 @@ def test_bad_shapes_are_named():
         energy_score(torch.zeros(3, 1, 2), torch.zeros(3, 4, 2))
     with pytest.raises(ValueError, match="differ in size"):
         energy_score(torch.zeros(3, 2, 2), torch.zeros(3, 4, 5))
+
+
+def test_the_energy_distance_is_twice_the_score_less_the_targets_spread_and_zero_at_a_match():
+    samples, targets = torch.tensor([[[0.0], [3.0]]]), torch.tensor([[[1.0], [2.0]]])
+    # 2 * ((1 + 2 + 2 + 1) / 4 - 3 / 2) - |1 - 2|: an unbiased estimate, below 0 here
+    assert energy_distance(samples, targets).item() == pytest.approx(-1.0)
+    gen = torch.Generator().manual_seed(2)
+    targets = torch.randn(4000, 8, 2, generator=gen)
+    same = energy_distance(torch.randn(4000, 8, 2, generator=gen), targets).mean().item()
+    shifted = energy_distance(torch.randn(4000, 8, 2, generator=gen) + 0.5, targets).mean().item()
+    assert abs(same) < 0.02 and shifted > 0.15
+    with pytest.raises(ValueError, match="at least 2 target draws"):
+        energy_distance(torch.zeros(3, 2, 2), torch.zeros(3, 1, 2))

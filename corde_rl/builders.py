@@ -475,7 +475,8 @@ class Builder:
 
             buffer = OnPolicyReplans(policy, self.task, buffer=buffer, fraction=d.onpolicy_fraction, start=d.onpolicy_start,
                                      every=d.onpolicy_every, episodes=d.onpolicy_episodes, device=self.device,
-                                     sampling=self.eval_sampling(d.sampling().given()), seed=key["seed"])
+                                     sampling=self.eval_sampling(d.sampling().given()), seed=key["seed"],
+                                     **(self.onpolicy_plan_rows(teacher, d, key["seed"]) if d.objective == "energy" else {}))
             hooks.append(buffer)
         with timed_training(path, steps=steps):
             train_corde(self.corde_pipeline(policy, d), loss, policy=policy, buffer=buffer, steps=steps,
@@ -515,6 +516,18 @@ class Builder:
         from corde_rl.training.teacher_plans import SCHEME_KEYS
 
         return {k: v for k, v in self.eval_sampling().items() if k in SCHEME_KEYS}
+
+    def onpolicy_plan_rows(self, teacher, d, seed: int) -> dict:
+        """``OnPolicyReplans``' settings for the energy objective: each collected replan becomes a plan input with
+        the teacher's plans from it, as a bank row."""
+        from corde_rl.training.teacher_plans import BANK_KEYS, replan_rows, with_teacher_plans
+
+        def convert(rows, collection: int):
+            inputs = replan_rows(teacher, rows.to(self.device), shift=d.replan_shift)
+            return with_teacher_plans(teacher, inputs, samples=d.energy_targets, scheme=self.teacher_scheme(),
+                                      seed=seed + 7919 * (collection + 1), progress=False)
+
+        return {"convert": convert, "row_keys": BANK_KEYS}
 
     def teacher_plan_buffer(self, teacher, d, demos, resume: Path, seed: int):
         """``distill.energy_bank`` rows of the teacher's plans at its own ``eval`` scheme (built once, kept in the

@@ -461,7 +461,6 @@ class DistillConfig(Config):
         need(self, "energy_targets", self.energy_targets >= 2, "must be an integer >= 2 (the energy distance's spread term)")
         positive(self, "energy_bank")
         if self.objective == "energy":
-            need(self, "onpolicy_fraction", self.onpolicy_fraction == 0, "must be 0 with distill.objective=energy")
             need(self, "router_target", self.router_target == "responsibility",
                  "must be responsibility with distill.objective=energy")
         in_unit(self, "onpolicy_fraction")

@@ -38,10 +38,12 @@ class OnPolicyReplans:
     """A training hook (``hook(batch, step)``) that collects at steps ``start``, ``start + every``, ... and a
     batch source whose ``sample()`` is ``buffer``'s batch with its last ``fraction`` rows replaced by
     collected ones (none before the first collection). Rows from every collection are kept (DAgger's
-    aggregate), up to ``capacity`` (the oldest dropped)."""
+    aggregate), up to ``capacity`` (the oldest dropped). ``convert(rows, collection)`` turns the collected rows
+    into the buffer's kind (e.g. plan inputs with the teacher's plans); ``row_keys`` are the keys a batch keeps."""
 
     def __init__(self, policy, task, *, buffer, fraction: float, start: int, every: int, episodes: int,
-                 sampling: dict, device="cpu", seed: int = 0, capacity: int = 200_000):
+                 sampling: dict, device="cpu", seed: int = 0, capacity: int = 200_000, convert=None,
+                 row_keys=("observation", "action", "replan_row")):
         if not 0.0 < fraction <= 1.0:
             raise ValueError(f"fraction must be in (0, 1], got {fraction}")
         if start < 0 or every < 1 or episodes < 1:
@@ -49,6 +51,7 @@ class OnPolicyReplans:
         self.policy, self.task, self.buffer, self.fraction = policy, task, buffer, float(fraction)
         self.start, self.every, self.episodes, self.capacity = int(start), int(every), int(episodes), int(capacity)
         self.sampling, self.device, self.seed = dict(sampling), device, int(seed)
+        self.convert, self.row_keys = convert, tuple(row_keys)  # convert(collected rows, collection) -> rows
         self.rows: TensorDict | None = None
         self.collections = 0
         self.generator = torch.Generator().manual_seed(self.seed)
@@ -63,6 +66,8 @@ class OnPolicyReplans:
         with torch.random.fork_rng(devices=[]):  # the training's random stream as without the rollouts
             new = collect_replans(self.policy, self.task, n_episodes=self.episodes, device=self.device,
                                   seed=self.seed + 1000 * (self.collections + 1), **self.sampling)
+            if self.convert is not None:
+                new = self.convert(new, self.collections)
         self.policy.train(was_training)
         self.collections += 1
         self.rows = new if self.rows is None else torch.cat([self.rows, new])[-self.capacity:]
@@ -70,8 +75,8 @@ class OnPolicyReplans:
     def sample(self) -> TensorDict:
         batch = self.buffer.sample()
         n = len(batch)
-        keep = {"observation": batch.get("observation"), "action": batch.get("action"),
-                "replan_row": torch.zeros(n, dtype=torch.bool, device=batch.device)}
+        keep = {k: torch.zeros(n, dtype=torch.bool, device=batch.device) if k == "replan_row" else batch.get(k)
+                for k in self.row_keys}
         if self.rows is None:
             return TensorDict(keep, batch_size=[n], device=batch.device)
         m = max(1, int(round(self.fraction * n)))
@@ -86,6 +91,6 @@ class OnPolicyReplans:
 
     def load_state_dict(self, state: dict) -> None:
         rows = state["rows"]
-        self.rows = None if rows is None else TensorDict(rows, batch_size=[len(rows["replan_row"])])
+        self.rows = None if rows is None else TensorDict(rows, batch_size=[len(next(iter(rows.values())))])
         self.collections = int(state["collections"])
         self.generator.set_state(state["generator"])

@@ -16,34 +16,57 @@ from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from tqdm.auto import tqdm
 
-from corde_rl.diffusion.plans import replanned_from
+from corde_rl.diffusion.plans import replanned_from, shift_plan
 
 BANK_FILE = "teacher_plans.pt"
 SCHEME_KEYS = ("nfe", "sampler", "warm_start", "fresh_start")
+BANK_KEYS = ("observation", "start_plan", "fresh_row", "teacher_plans")
 
 
 def teacher_plan_bank(teacher, buffer, *, rows: int, samples: int, fresh_fraction: float, replan_shift: int,
                       replan_lead: int | None, scheme: dict, seed: int, chunk: int = 2048,
                       progress: bool = True) -> TensorDict:
     """-> TensorDict [rows]: observation (raw), start_plan [H, A], fresh_row, teacher_plans [samples, H, A]."""
-    if rows < 1 or samples < 1:
-        raise ValueError(f"the bank needs rows >= 1 and samples >= 1, got rows={rows}, samples={samples}")
-    if scheme.get("warm_start") is None and fresh_fraction < 1.0:
-        raise ValueError("replan rows need the teacher's warm_start (eval.warm_start); it is null")
+    if rows < 1:
+        raise ValueError(f"the bank needs rows >= 1, got {rows}")
     device = next(teacher.parameters()).device
-    generator = torch.Generator(device=device).manual_seed(seed)
     draws, have = [], 0
     while have < rows:
         batch = buffer.sample()
         draws.append(batch.select("observation", "action"))
         have += batch.shape[0]
-    demos = torch.cat(draws)[:rows]
+    demos = torch.cat(draws)[:rows].to(device)
     fresh = (torch.rand(rows, generator=torch.Generator().manual_seed(seed)) < fresh_fraction).to(device)
     lead = replan_shift if replan_lead is None else replan_lead
     action = teacher.action_normalizer.normalize(demos["action"])
     start = torch.where(fresh.reshape(-1, 1, 1), torch.zeros_like(action),
                         replanned_from(action, replan_shift, lead).clamp(-1, 1))
-    plans = torch.empty(rows, samples, *action.shape[1:], device=action.device)
+    return with_teacher_plans(teacher, TensorDict({"observation": demos["observation"], "start_plan": start,
+                                                   "fresh_row": fresh}, batch_size=[rows]),
+                              samples=samples, scheme=scheme, seed=seed, chunk=chunk, progress=progress)
+
+
+def replan_rows(teacher, replans: TensorDict, *, shift: int) -> TensorDict:
+    """Rollout replans (``collect_replans``: observation, the replaced plan as ``action``, raw) -> plan inputs
+    (observation, start_plan: that plan shifted by ``shift`` and padded, normalised, as the actor passes it)."""
+    start = teacher.action_normalizer.normalize(shift_plan(replans["action"], shift)).clamp(-1, 1)
+    return TensorDict({"observation": replans["observation"], "start_plan": start,
+                       "fresh_row": torch.zeros(len(start), dtype=torch.bool, device=start.device)},
+                      batch_size=[len(start)])
+
+
+@torch.no_grad()
+def with_teacher_plans(teacher, inputs: TensorDict, *, samples: int, scheme: dict, seed: int, chunk: int = 2048,
+                       progress: bool = True) -> TensorDict:
+    """Plan inputs (observation, start_plan, fresh_row) -> the same with ``teacher_plans`` [samples, H, A]: the
+    teacher's plans at ``scheme`` (warm replans from start_plan, fresh plans from noise), normalised."""
+    if samples < 1:
+        raise ValueError(f"the teacher needs samples >= 1 plans per row, got {samples}")
+    fresh, start, observation = inputs["fresh_row"], inputs["start_plan"], inputs["observation"]
+    if scheme.get("warm_start") is None and not bool(fresh.all()):
+        raise ValueError("replan rows need the teacher's warm_start (eval.warm_start); it is null")
+    generator = torch.Generator(device=start.device).manual_seed(seed)
+    plans = torch.empty(len(start), samples, *start.shape[1:], device=start.device)
     sampling = {k: scheme.get(k) for k in ("nfe", "sampler", "fresh_start")}
     was_training = teacher.training
     teacher.eval()
@@ -53,16 +76,15 @@ def teacher_plan_bank(teacher, buffer, *, rows: int, samples: int, fresh_fractio
             steps = range(0, index.numel() * samples, chunk)
             bar = tqdm(steps, desc=f"teacher plans ({'fresh' if is_fresh else 'replan'} rows)", disable=not progress)
             for begin in bar:
-                flat = torch.arange(begin, min(begin + chunk, index.numel() * samples), device=action.device)
+                flat = torch.arange(begin, min(begin + chunk, index.numel() * samples), device=start.device)
                 row = index[flat // samples]
                 warm = None if is_fresh else teacher.action_normalizer.unnormalize(start[row])
-                plan = teacher.sample_chunk(demos["observation"][row], warm_chunk=warm, generator=generator,
+                plan = teacher.sample_chunk(observation[row], warm_chunk=warm, generator=generator,
                                             warm_start=None if is_fresh else scheme["warm_start"], **sampling)
                 plans[row, flat % samples] = teacher.action_normalizer.normalize(plan)
     finally:
         teacher.train(was_training)
-    return TensorDict({"observation": demos["observation"], "start_plan": start, "fresh_row": fresh,
-                       "teacher_plans": plans}, batch_size=[rows])
+    return inputs.clone().set("teacher_plans", plans)
 
 
 def load_or_build_bank(path: Path | None, build, *, meta: dict) -> TensorDict:
@@ -82,6 +104,7 @@ def load_or_build_bank(path: Path | None, build, *, meta: dict) -> TensorDict:
 
 def bank_buffer(bank: TensorDict, batch_size: int) -> TensorDictReplayBuffer:
     """Rows of ``bank`` drawn uniformly with replacement, ``batch_size`` at a time."""
-    buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(bank.shape[0], device=bank.device), batch_size=batch_size)
+    device = bank["start_plan"].device
+    buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(bank.shape[0], device=device), batch_size=batch_size)
     buffer.extend(bank)
     return buffer

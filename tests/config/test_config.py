@@ -311,7 +311,6 @@ def test_the_energy_objective_validates_its_settings(make):
         ("energy", 0.3, 0.3, 4, 1)
     for override, message in (("distill.objective=mean", r"^distill\.objective=mean: must be one of"),
                               ("distill.energy_samples=1", r"^distill\.energy_samples=1: must be an integer >= 2"),
-                              ("distill.onpolicy_fraction=0.5", r"^distill\.onpolicy_fraction=0\.5: must be 0 with"),
                               ("distill.router_target=score", r"^distill\.router_target=score: must be responsibility")):
         with pytest.raises(ConfigError, match=message):
             validate_config(make("distill_corde", "distill=one_step", override))

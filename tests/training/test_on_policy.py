@@ -72,3 +72,37 @@ def test_batches_take_the_rows_after_the_first_collection_and_resume_alike():
     torch.manual_seed(1)
     b = resumed.sample()
     assert torch.equal(a["action"], b["action"]) and torch.equal(a["observation"], b["observation"])
+
+
+def test_energy_rows_are_the_students_replans_with_the_teachers_plans_from_them():
+    from corde_rl.training.teacher_plans import BANK_KEYS, bank_buffer, replan_rows, teacher_plan_bank, \
+        with_teacher_plans
+    from tests.corde.test_energy_pipeline import WindowBuffer
+
+    policy, task = toy_policy(), get_task("avoiding")
+    teacher = policy.teacher
+    scheme = {"nfe": 16, "sampler": "ancestral", "warm_start": 0.3, "fresh_start": None}
+    bank = teacher_plan_bank(teacher, WindowBuffer(), rows=32, samples=2, fresh_fraction=0.25, replan_shift=4,
+                             replan_lead=None, scheme=scheme, seed=0, progress=False)
+    seen = []
+
+    def convert(rows, collection):
+        seen.append(rows)
+        return with_teacher_plans(teacher, replan_rows(teacher, rows, shift=4), samples=2, scheme=scheme, seed=collection,
+                                  progress=False)
+
+    source = OnPolicyReplans(policy, task, buffer=bank_buffer(bank, 16), fraction=0.25, start=1, every=5, episodes=4,
+                             sampling=SCHEME, convert=convert, row_keys=BANK_KEYS)
+    assert set(source.sample().keys()) == set(BANK_KEYS)
+    source(None, 0)
+    own = source.rows
+    expected = teacher.action_normalizer.normalize(shift_plan(seen[0]["action"], 4)).clamp(-1, 1)
+    assert torch.equal(own["start_plan"], expected) and not own["fresh_row"].any()
+    assert own["teacher_plans"].shape[1:] == (2, 8, 2) and torch.isfinite(own["teacher_plans"]).all()
+    out = source.sample()
+    starts = {tuple(a.flatten().tolist()) for a in own["start_plan"]}
+    assert all(tuple(a.flatten().tolist()) in starts for a in out["start_plan"][-4:])
+    resumed = OnPolicyReplans(policy, task, buffer=bank_buffer(bank, 16), fraction=0.25, start=1, every=5, episodes=4,
+                              sampling=SCHEME, convert=convert, row_keys=BANK_KEYS)
+    resumed.load_state_dict(source.state_dict())
+    assert torch.equal(resumed.rows["teacher_plans"], own["teacher_plans"])

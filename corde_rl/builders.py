@@ -42,11 +42,12 @@ KIND_SOURCES = {
               "corde_rl.objectives.corde", "corde_rl.objectives.corde_energy", "corde_rl.training.teacher_plans",
               "corde_rl.policies.corde", "corde_rl.policies.expansion", "corde_rl.data.replay"),
     "vdd": ("corde_rl.training.vdd", "corde_rl.policies.vdd", "corde_rl.data.replay"),
+    "teacher_plans": ("corde_rl.training.teacher_plans", "corde_rl.data.replay"),
 }
 # the Builder methods that build each kind: with what they reach (and the module's own functions) they key it,
 # the other kinds' methods do not (corde_rl.utils.source_hash.pruned_text)
 KIND_BUILDERS = {"demos": ("demos",), "teacher": ("teacher",), "concepts": ("concept_encoder",),
-                 "corde": ("corde", "grown_corde"), "vdd": ("vdd",)}
+                 "corde": ("corde", "grown_corde"), "vdd": ("vdd",), "teacher_plans": ("teacher_plans",)}
 
 
 def resolve_device(name: str = "auto") -> torch.device:
@@ -443,21 +444,23 @@ class Builder:
         key = d.cache_key() | {"seed": self.distill_seed(d), "n_concepts": self.config.concepts.n_concepts}
         key |= self.energy_scheme_key(d)
         weights = None if d.tasks is None else {name: 1.0 for name in d.tasks}
+        bank = self.teacher_plans(teacher, d, key["seed"], weights) if d.objective == "energy" else None
 
         def build(path: Path, resume: Path) -> None:
             policy = self.corde_policy(teacher, encoder, d)
             self._distil_and_save(policy, teacher, d, path, key=key, steps=d.steps, task_weights=weights,
-                                  mapping_warmup=d.mapping_warmup, resume=resume)
+                                  mapping_warmup=d.mapping_warmup, resume=resume, bank=bank)
 
+        kinds = ("teacher", "concepts") + (("teacher_plans",) if bank is not None else ())
         art = self._record(self._cached("corde", config=key, build=build, rebuild=retrain,
-                                        upstream=self.upstream("teacher", "concepts")))
+                                        upstream=self.upstream(*kinds)))
         self.corde_path = art.path / "corde.pt"
         return self._load_corde(self.corde_path, d, key)
 
     def _distil_and_save(self, policy, teacher, d, path: Path, *, key: dict, steps: int, task_weights,
-                         mapping_warmup: int, resume: Path, frozen_experts: int = 0) -> None:
+                         mapping_warmup: int, resume: Path, frozen_experts: int = 0, bank=None) -> None:
         """Trains ``policy`` with the losses, P_CE hook and optimiser settings of ``d`` (timed into
-        ``training.json``), then writes ``corde.pt``."""
+        ``training.json``; ``bank``: the teacher's plans of ``distill.objective=energy``), then writes ``corde.pt``."""
         from corde_rl.modules.mapping_step import MappingUpdate
         from corde_rl.objectives.corde import CoRDELoss
         from corde_rl.training.corde import train_corde
@@ -467,7 +470,9 @@ class Builder:
         if d.objective == "energy":  # the teacher's own plans, banked; scored by the energy score
             from corde_rl.objectives.corde_energy import CoRDEEnergyLoss
 
-            loss, buffer = CoRDEEnergyLoss(), self.teacher_plan_buffer(teacher, d, buffer, resume, key["seed"])
+            from corde_rl.training.teacher_plans import BankBatches
+
+            loss, buffer = CoRDEEnergyLoss(), BankBatches(bank, d.batch_size // self.strategy.world_size)
         else:
             loss = CoRDELoss(d.data_weight, d.loss_weighting, teacher.schedule, d.router_target)
         if d.onpolicy_fraction > 0:  # the student's own warm replans in every batch, from onpolicy_start on
@@ -494,16 +499,12 @@ class Builder:
 
     def routing_batch(self, teacher, windows: int, distill=None):
         """``windows`` demonstration windows as the distillation's E-step reads them (for its routing diagnostics):
-        the windows themselves, or, with ``distill.objective=energy``, plan inputs with the teacher's plans."""
+        the windows themselves, or, with ``distill.objective=energy``, the first rows of its teacher-plan bank."""
         d = self.distill_config(distill)
-        demos = self.replay_buffer(windows)
         if d.objective != "energy":
-            return demos.sample().to(self.device)
-        from corde_rl.training.teacher_plans import teacher_plan_bank
-
-        return teacher_plan_bank(teacher, demos, rows=windows, samples=d.energy_targets, fresh_fraction=d.fresh_fraction,
-                                 replan_shift=d.replan_shift, replan_lead=d.replan_lead, scheme=self.teacher_scheme(),
-                                 seed=self.distill_seed(d), progress=self.progress).to(self.device)
+            return self.replay_buffer(windows).sample().to(self.device)
+        weights = None if d.tasks is None else {name: 1.0 for name in d.tasks}
+        return self.teacher_plans(teacher, d, self.distill_seed(d), weights)[:windows]
 
     def energy_scheme_key(self, d) -> dict:
         """With ``distill.objective=energy``: its settings and the teacher's scheme its targets are drawn by."""
@@ -529,18 +530,26 @@ class Builder:
 
         return {"convert": convert, "row_keys": BANK_KEYS}
 
-    def teacher_plan_buffer(self, teacher, d, demos, resume: Path, seed: int):
-        """``distill.energy_bank`` rows of the teacher's plans at its own ``eval`` scheme (built once, kept in the
-        artefact's resume directory), drawn ``distill.batch_size`` at a time."""
-        from corde_rl.training.teacher_plans import BANK_FILE, bank_buffer, load_or_build_bank, teacher_plan_bank
+    def teacher_plans(self, teacher, d, seed: int, task_weights=None):
+        """The bank of ``distill.objective=energy``: ``distill.energy_bank`` demonstration windows as plan inputs, each
+        with ``distill.energy_targets`` plans of the teacher at its own ``eval`` scheme. An artefact of its own, so
+        every distillation of one seed and bank shape (CoRDE, evidence-only, the ablations) learns from the same plans."""
+        from corde_rl.training.teacher_plans import BANK_FILE, teacher_plan_bank
 
-        scheme = self.teacher_scheme()
         shape = {"rows": d.energy_bank, "samples": d.energy_targets, "fresh_fraction": d.fresh_fraction,
                  "replan_shift": d.replan_shift, "replan_lead": d.replan_lead}
-        bank = load_or_build_bank(
-            Path(resume) / BANK_FILE, meta=shape | {"scheme": scheme, "seed": seed},
-            build=lambda: teacher_plan_bank(teacher, demos, **shape, scheme=scheme, seed=seed, progress=self.progress))
-        return bank_buffer(bank.to(self.device), d.batch_size // self.strategy.world_size)
+        key = shape | {"scheme": self.teacher_scheme(), "seed": seed, "data": data_key(self.config.data),
+                       "tasks": task_weights}
+
+        def build(path: Path, resume: Path) -> None:
+            demos = self.replay_buffer(d.batch_size, task_weights, shard=False)
+            torch.manual_seed(seed)  # the windows drawn
+            bank = teacher_plan_bank(teacher, demos, **shape, scheme=key["scheme"], seed=seed, progress=self.progress)
+            torch.save(bank.cpu(), path / BANK_FILE)
+
+        art = self._record(self._cached("teacher_plans", config=key, build=build,
+                                        upstream=self.upstream("demos", "teacher")))
+        return torch.load(art.path / BANK_FILE, weights_only=False).to(self.device)
 
     def _load_corde(self, path: Path, d, key: dict | None = None):
         from corde_rl.policies.corde import CoRDEPolicy
@@ -570,6 +579,7 @@ class Builder:
         shared = {k: v for concern in GROWTH_CONCERNS for k, v in d.part(concern).items() if k != "steps"}
         key = {"incremental": {k: v for k, v in inc.to_dict().items() if k != "retrain_all" and v is not None},
                "steps": steps, "old_tasks": list(old_tasks), "seed": seed} | shared | self.energy_scheme_key(d)
+        bank = self.teacher_plans(teacher, d, seed, weights) if d.objective == "energy" else None
 
         def build(path: Path, resume: Path) -> None:
             seed_everything(seed)
@@ -577,7 +587,7 @@ class Builder:
                                  generator=torch.Generator().manual_seed(seed)).to(self.device).train()
             self._distil_and_save(policy, teacher, d, path, key=key, steps=steps, task_weights=weights,
                                   mapping_warmup=inc.mapping_warmup, frozen_experts=base.experts.n_experts,
-                                  resume=resume)
+                                  resume=resume, bank=bank)
 
         upstream = self.upstream("teacher", "concepts") | {"base": base_fingerprint}
         art = self._cached("corde", config=key, build=build, rebuild=retrain, upstream=upstream)

@@ -160,6 +160,21 @@ def test_distill_corde_smoke_reuses_cached_demos_and_teacher(teacher_run):
         assert got["sampler"] == "ddim" and got["fresh_start"] == 0.8 and got["nfe"] == (2 if extra else 1)
 
 
+def test_one_step_corde_and_its_evidence_only_twin_share_one_bank_of_teacher_plans(teacher_run):
+    base, _, _ = teacher_run
+    common = ("distill=one_step", "eval_teacher=false", "eval.n_episodes=4", "distill.fuse_steps=5")
+    corde, _ = run_cached("distill_corde", base, "one_step", *common)
+    twin, _ = run_cached("distill_corde", base, "one_step_evidence", *common, "distill.lambda_max=0",
+                         "distill.onpolicy_fraction=0.25", "distill.onpolicy_start=4", "distill.onpolicy_every=4",
+                         "distill.onpolicy_episodes=2")  # on-policy rows: the student's replans, the teacher's plans
+    assert (corde["n_action_steps"], corde["warm_start"], corde["nfe"]) == (4, 0.3, 1)
+    assert corde["fingerprints"]["teacher_plans"] == twin["fingerprints"]["teacher_plans"]
+    assert corde["fingerprints"]["corde"] != twin["fingerprints"]["corde"]
+    assert len(finished(base / "cache" / "teacher_plans")) == 1
+    bank = torch.load(next(finished(base / "cache" / "teacher_plans")[0].glob("*.pt")), weights_only=False)
+    assert len(bank) == 64 and bank["teacher_plans"].shape[1] == 8 and 0 < bank["fresh_row"].sum() < 64
+
+
 def test_a_changed_teacher_config_rebuilds_the_corde_that_depends_on_it(teacher_run):
     base, _, _ = teacher_run
     first, _ = run_cached("distill_corde", base, "corde_fp", "eval_teacher=false", "eval.n_episodes=2",

@@ -29,7 +29,8 @@ OBJECTIVES = ("score", "energy")  # distill.objective: CoRDELoss on epsilons, Co
 VDD_GATES = ("sample", "argmax")  # VDDPolicy.GATES
 VDD_BACKBONES = ("own", "trunk")  # VDDPolicy.BACKBONES
 EVAL_BACKENDS = ("multiprocess", "ray")  # corde_rl.evaluation.parallel.BACKENDS
-ARTEFACT_KINDS = ("demos", "teacher", "concepts", "corde", "vdd", "evaluations")  # corde_rl.utils.cache.ARTEFACT_VERSIONS
+# corde_rl.utils.cache.ARTEFACT_VERSIONS
+ARTEFACT_KINDS = ("demos", "teacher", "concepts", "corde", "vdd", "evaluations", "teacher_plans")
 MODEL_KINDS = {  # denoiser kind -> its settings and their defaults (DiffusionTransformer, MLPDenoiser)
     "transformer": {"d_model": 64, "n_layers": 2, "n_heads": 4, "mlp_mult": 4},
     "mlp": {"hidden": 256, "n_layers": 4},

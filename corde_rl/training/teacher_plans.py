@@ -6,17 +6,15 @@ teacher's default sampler (its ``eval`` scheme: the SDE's noise included) draws 
   one it replaces (``replanned_from`` the window's chunk, ``replan_lead`` steps ahead), and the teacher's warm replans
   from it (noised to its ``warm_start``);
 - a fresh row: a zero start plan and the teacher's plans from noise (its fresh scheme).
-Plans are in normalised units. Built once per distillation (the teacher's chains are the costly part), kept in the
-artefact's resume directory, and replayed from a TorchRL buffer.
+Plans are in normalised units. Built once per seed and bank shape (the teacher's chains are the costly part: the
+``teacher_plans`` artefact, ``Builder.teacher_plans``), shared by every distillation on it, drawn by ``BankBatches``.
 """
-from pathlib import Path
-
 import torch
 from tensordict import TensorDict
-from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from tqdm.auto import tqdm
 
 from corde_rl.diffusion.plans import replanned_from, shift_plan
+from corde_rl.utils.distributed import randint_rows
 
 BANK_FILE = "teacher_plans.pt"
 SCHEME_KEYS = ("nfe", "sampler", "warm_start", "fresh_start")
@@ -87,24 +85,15 @@ def with_teacher_plans(teacher, inputs: TensorDict, *, samples: int, scheme: dic
     return inputs.clone().set("teacher_plans", plans)
 
 
-def load_or_build_bank(path: Path | None, build, *, meta: dict) -> TensorDict:
-    """The bank saved at ``path`` when it was built with ``meta``; else ``build()``, saved there."""
-    if path is not None and path.is_file():
-        saved = torch.load(path, weights_only=False)
-        if saved.get("meta") == meta:
-            return saved["bank"]
-    bank = build()
-    if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp")
-        torch.save({"meta": meta, "bank": bank}, tmp)
-        tmp.replace(path)
-    return bank
+class BankBatches:
+    """Rows of a bank drawn uniformly with replacement: ``sample()`` gives this rank's ``batch_size`` rows of the
+    global batch (``corde_rl.utils.distributed``), so data-parallel ranks share one bank and split its batches."""
 
+    def __init__(self, bank: TensorDict, batch_size: int):
+        if batch_size < 1 or len(bank) < 1:
+            raise ValueError(f"need a non-empty bank and batch_size >= 1, got {len(bank)} rows, batch {batch_size}")
+        self.bank, self.batch_size = bank, int(batch_size)
 
-def bank_buffer(bank: TensorDict, batch_size: int) -> TensorDictReplayBuffer:
-    """Rows of ``bank`` drawn uniformly with replacement, ``batch_size`` at a time."""
-    device = bank["start_plan"].device
-    buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(bank.shape[0], device=device), batch_size=batch_size)
-    buffer.extend(bank)
-    return buffer
+    def sample(self) -> TensorDict:
+        device = self.bank["start_plan"].device
+        return self.bank[randint_rows(0, len(self.bank), n=self.batch_size, device=device)]

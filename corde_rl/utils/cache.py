@@ -38,7 +38,8 @@ from typing import Callable
 from corde_rl.utils import distributed
 
 # bump a kind's version when what it stores changes shape (its code is hashed in any case)
-ARTEFACT_VERSIONS = {"demos": 3, "teacher": 3, "concepts": 3, "corde": 3, "vdd": 3, "evaluations": 1}
+ARTEFACT_VERSIONS = {"demos": 3, "teacher": 3, "concepts": 3, "corde": 3, "vdd": 3, "evaluations": 1,
+                     "teacher_plans": 1}
 MANIFEST = "artefact.json"
 
 

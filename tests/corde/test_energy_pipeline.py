@@ -9,7 +9,7 @@ from corde_rl.modules.energy_steps import EnergyEvidence
 from corde_rl.modules.pipeline import make_corde_energy_pipeline
 from corde_rl.objectives.corde_energy import CoRDEEnergyLoss
 from corde_rl.policies.one_call import OneCallPlanner
-from corde_rl.training.teacher_plans import load_or_build_bank, teacher_plan_bank
+from corde_rl.training.teacher_plans import BankBatches, teacher_plan_bank
 from tests.corde.test_pipeline import K, build, policy_of
 
 
@@ -104,15 +104,11 @@ def test_the_bank_holds_replan_starts_fresh_zeros_and_the_teachers_plans_reprodu
                           replan_lead=None, scheme=scheme | {"warm_start": None}, seed=0, progress=False)
 
 
-def test_a_saved_bank_is_reused_only_when_it_was_built_the_same_way(tmp_path):
-    builds = []
-
-    def build_bank(value):
-        builds.append(value)
-        return TensorDict({"x": torch.full((2,), float(value))}, [2])
-
-    path = tmp_path / "resume" / "teacher_plans.pt"
-    first = load_or_build_bank(path, lambda: build_bank(1), meta={"rows": 2})
-    again = load_or_build_bank(path, lambda: build_bank(2), meta={"rows": 2})
-    other = load_or_build_bank(path, lambda: build_bank(3), meta={"rows": 3})
-    assert builds == [1, 3] and torch.equal(first["x"], again["x"]) and other["x"][0] == 3.0
+def test_bank_batches_draw_every_row_uniformly_and_name_bad_sizes():
+    bank = TensorDict({"start_plan": torch.arange(10.0).reshape(10, 1, 1).expand(10, 8, 2)}, [10])
+    torch.manual_seed(0)
+    drawn = torch.cat([BankBatches(bank, 16).sample()["start_plan"][:, 0, 0] for _ in range(200)])
+    counts = torch.bincount(drawn.long(), minlength=10)
+    assert counts.sum() == 3200 and counts.min() > 250 and counts.max() < 390  # 320 each, +- 4 std
+    with pytest.raises(ValueError, match="batch_size"):
+        BankBatches(bank, 0)

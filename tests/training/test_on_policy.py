@@ -75,7 +75,7 @@ def test_batches_take_the_rows_after_the_first_collection_and_resume_alike():
 
 
 def test_energy_rows_are_the_students_replans_with_the_teachers_plans_from_them():
-    from corde_rl.training.teacher_plans import BANK_KEYS, bank_buffer, replan_rows, teacher_plan_bank, \
+    from corde_rl.training.teacher_plans import BANK_KEYS, BankBatches, replan_rows, teacher_plan_bank, \
         with_teacher_plans
     from tests.corde.test_energy_pipeline import WindowBuffer
 
@@ -91,7 +91,7 @@ def test_energy_rows_are_the_students_replans_with_the_teachers_plans_from_them(
         return with_teacher_plans(teacher, replan_rows(teacher, rows, shift=4), samples=2, scheme=scheme, seed=collection,
                                   progress=False)
 
-    source = OnPolicyReplans(policy, task, buffer=bank_buffer(bank, 16), fraction=0.25, start=1, every=5, episodes=4,
+    source = OnPolicyReplans(policy, task, buffer=BankBatches(bank, 16), fraction=0.25, start=1, every=5, episodes=4,
                              sampling=SCHEME, convert=convert, row_keys=BANK_KEYS)
     assert set(source.sample().keys()) == set(BANK_KEYS)
     source(None, 0)
@@ -102,7 +102,7 @@ def test_energy_rows_are_the_students_replans_with_the_teachers_plans_from_them(
     out = source.sample()
     starts = {tuple(a.flatten().tolist()) for a in own["start_plan"]}
     assert all(tuple(a.flatten().tolist()) in starts for a in out["start_plan"][-4:])
-    resumed = OnPolicyReplans(policy, task, buffer=bank_buffer(bank, 16), fraction=0.25, start=1, every=5, episodes=4,
+    resumed = OnPolicyReplans(policy, task, buffer=BankBatches(bank, 16), fraction=0.25, start=1, every=5, episodes=4,
                               sampling=SCHEME, convert=convert, row_keys=BANK_KEYS)
     resumed.load_state_dict(source.state_dict())
     assert torch.equal(resumed.rows["teacher_plans"], own["teacher_plans"])

@@ -17,12 +17,7 @@ from corde_rl.objectives.corde import router_kl
 
 
 class CoRDEEnergyLoss(LossModule):
-    """Examples:
-        >>> td = TensorDict({"responsibility": torch.full((4, 3), 1 / 3), "expert_energy": torch.rand(4, 3),
-        ...                  "router_logits": torch.zeros(4, 3)}, [4])
-        >>> sorted(CoRDEEnergyLoss()(td).keys())
-        ['loss_expert', 'loss_router']
-    """
+    """responsibility, expert_energy, router_logits (each [B, K]) -> loss_expert, loss_router (scalars)."""
 
     @dataclass
     class _AcceptedKeys:

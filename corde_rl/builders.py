@@ -431,7 +431,8 @@ class Builder:
         if d.objective == "energy":
             posterior = {k: v for k, v in d.part("posterior").items() if k != "score_evidence"}
             return make_corde_energy_pipeline(policy, **posterior, samples=d.energy_samples,
-                                              warm_start=d.replan_start, fresh_start=d.fresh_start)
+                                              warm_start=d.replan_start, fresh_start=d.fresh_start,
+                                              evidence=d.energy_evidence)
         return make_corde_pipeline(policy, **d.part("posterior"), **d.part("target"))
 
     def corde(self, teacher=None, encoder=None, retrain: bool = False, distill=None):

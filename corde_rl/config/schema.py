@@ -26,6 +26,7 @@ ROUTER_TARGETS = ("responsibility", "score")  # CoRDELoss.ROUTER_TARGETS
 MAPPING_INITS = ("uniform", "identity", "assignment")  # ConceptPriorNet(mapping_init=...)
 FRESH_TARGETS = ("fresh_start", "pure_noise")  # make_corde_pipeline(fresh_target=...)
 OBJECTIVES = ("score", "energy")  # distill.objective: CoRDELoss on epsilons, CoRDEEnergyLoss on plans
+ENERGY_EVIDENCE = ("score", "distance")  # corde_rl.modules.energy_steps.EVIDENCE_MEASURES
 VDD_GATES = ("sample", "argmax")  # VDDPolicy.GATES
 VDD_BACKBONES = ("own", "trunk")  # VDDPolicy.BACKBONES
 EVAL_BACKENDS = ("multiprocess", "ray")  # corde_rl.evaluation.parallel.BACKENDS
@@ -389,6 +390,7 @@ class DistillConfig(Config):
     energy_samples: int = of("energy", 4)    # the student's one-call plans per bank row (m, >= 2)
     energy_targets: int = of("energy", 8)    # the teacher's plans per bank row (n)
     energy_bank: int = of("energy", 8192)    # bank rows (demonstration windows turned into plan inputs)
+    energy_evidence: str = of("energy", "score")  # the E-step's measure: each expert's energy score, or distance
     onpolicy_fraction: float = of("onpolicy", 0.0)
     onpolicy_start: int = of("onpolicy", 1000)
     onpolicy_every: int = of("onpolicy", 250)
@@ -461,6 +463,7 @@ class DistillConfig(Config):
         need(self, "energy_samples", self.energy_samples >= 2, "must be an integer >= 2 (the energy score's spread term)")
         need(self, "energy_targets", self.energy_targets >= 2, "must be an integer >= 2 (the energy distance's spread term)")
         positive(self, "energy_bank")
+        one_of(self, "energy_evidence", ENERGY_EVIDENCE)
         if self.objective == "energy":
             need(self, "router_target", self.router_target == "responsibility",
                  "must be responsibility with distill.objective=energy")

@@ -68,28 +68,35 @@ class ExpertJumps(CoRDEModule):
         super().__init__(_ExpertJumps(policy), in_keys=list(in_keys), out_keys=list(out_keys))
 
 
+EVIDENCE_MEASURES = ("score", "distance")
+
+
 class _EnergyEvidence(nn.Module):
-    def __init__(self, temperature: float, relative: bool):
+    def __init__(self, temperature: float, relative: bool, measure: str = "score"):
         super().__init__()
         if temperature <= 0:
             raise ValueError(f"the evidence temperature must be > 0, got {temperature}")
-        self.temperature, self.relative = temperature, relative
+        if measure not in EVIDENCE_MEASURES:
+            raise ValueError(f"the energy evidence measure must be one of {EVIDENCE_MEASURES}, got '{measure}'")
+        self.temperature, self.relative, self.measure = temperature, relative, measure
 
     def forward(self, teacher_plans, expert_plans, router_probs):
         targets = teacher_plans.flatten(2).unsqueeze(1)
         score = energy_score(expert_plans.flatten(3), targets)  # [B, K]
-        with torch.no_grad():  # the evidence: each expert's energy distance, 0 at a perfect match (ES is not)
-            distance = energy_distance(expert_plans.flatten(3), targets).clamp_min(0)
-        log_r = evidence_from_errors(distance, router_probs=router_probs.detach(), temperature=self.temperature,
+        with torch.no_grad():  # distance: 0 at a perfect match (the score keeps the teacher's spread there)
+            err = score if self.measure == "score" else energy_distance(expert_plans.flatten(3), targets).clamp_min(0)
+        log_r = evidence_from_errors(err.detach(), router_probs=router_probs.detach(), temperature=self.temperature,
                                      relative=self.relative)
         return log_r, score
 
 
 class EnergyEvidence(CoRDEModule):
-    """teacher_plans [B, n, H, A], expert_plans, router_probs -> log_evidence [B, K] (no gradient; from each expert's
-    energy distance to the teacher's plans, clipped at 0) and expert_energy [B, K]: each expert's energy score against
-    them (with gradient, the M-step's; the same gradient as the distance's)."""
+    """teacher_plans [B, n, H, A], expert_plans, router_probs -> log_evidence [B, K] (no gradient) and expert_energy
+    [B, K]: each expert's energy score against the teacher's plans (with gradient, the M-step's). The evidence reads
+    ``measure``: that score, or the energy distance (clipped at 0). Per row both are mostly sampling noise at m = 4
+    (docs/corde_development.md, "One step by the energy score"); the distance's is the larger."""
 
-    def __init__(self, temperature: float = 0.1, relative: bool = True,
+    def __init__(self, temperature: float = 0.1, relative: bool = True, measure: str = "score",
                  in_keys=("teacher_plans", "expert_plans", "router_probs"), out_keys=("log_evidence", "expert_energy")):
-        super().__init__(_EnergyEvidence(temperature, relative), in_keys=list(in_keys), out_keys=list(out_keys))
+        super().__init__(_EnergyEvidence(temperature, relative, measure), in_keys=list(in_keys),
+                         out_keys=list(out_keys))

@@ -69,7 +69,8 @@ def make_corde_pipeline(policy, *, lambda_max: float = 4.0, lambda_mode: str = "
 
 def make_corde_energy_pipeline(policy, *, lambda_max: float = 4.0, lambda_mode: str = "confidence",
                                evidence_temperature: float = 0.1, relative_evidence: bool = True, samples: int = 4,
-                               warm_start: float = 0.3, fresh_start: float = 0.8) -> TensorDictSequential:
+                               warm_start: float = 0.3, fresh_start: float = 0.8,
+                               evidence: str = "score") -> TensorDictSequential:
     """The E-step of the distributional distillation, on rows of a teacher-plan bank
     (``corde_rl.training.teacher_plans``: observation, start_plan, fresh_row, teacher_plans):
 
@@ -79,7 +80,8 @@ def make_corde_energy_pipeline(policy, *, lambda_max: float = 4.0, lambda_mode: 
         start_plan  -> StudentStarts     student_noisy [B, m, H, A] (a replan's start noised to ``warm_start``,
                                          a fresh plan's noise at ``fresh_start``), student_timestep
                     -> ExpertJumps       expert_plans [B, K, m, H, A] (each expert's one-call plans)
-                    -> EnergyEvidence    log_evidence, expert_energy (energy scores against teacher_plans)
+                    -> EnergyEvidence    log_evidence (``evidence``: each expert's energy score or distance),
+                                         expert_energy (energy scores against teacher_plans)
                     -> PosteriorFuser    responsibility, guidance_lambda
     then ``CoRDEEnergyLoss`` reads responsibility, expert_energy, router_logits; ``MappingUpdate`` as before.
     """
@@ -91,6 +93,6 @@ def make_corde_energy_pipeline(policy, *, lambda_max: float = 4.0, lambda_mode: 
         StudentStarts(teacher, samples=samples, warm_step=teacher.start_step(float(warm_start), "replan_start"),
                       fresh_step=teacher.start_step(float(fresh_start), "fresh_start")),
         ExpertJumps(policy),
-        EnergyEvidence(evidence_temperature, relative_evidence),
+        EnergyEvidence(evidence_temperature, relative_evidence, evidence),
         PosteriorFuser(lambda_max, lambda_mode),
     )

@@ -154,6 +154,8 @@ def test_choices_match_the_modules():
     assert set(schema.LOSS_WEIGHTINGS) == set(CoRDELoss.WEIGHTINGS)
     assert set(schema.ROUTER_TARGETS) == set(CoRDELoss.ROUTER_TARGETS)
     assert set(schema.FRESH_TARGETS) == set(FRESH_TARGETS)
+    from corde_rl.modules.energy_steps import EVIDENCE_MEASURES
+    assert set(schema.ENERGY_EVIDENCE) == set(EVIDENCE_MEASURES)
     assert set(schema.VDD_GATES) == set(VDDPolicy.GATES)
     assert set(schema.VDD_BACKBONES) == set(VDDPolicy.BACKBONES)
     for kind in schema.SCHEDULES:
@@ -292,7 +294,7 @@ def test_a_corde_cache_key_is_derived_from_the_schema():
     assert unkeyed == {"seed", "beta", "top_k", "eval"}
     once_set = {"tasks", "fuse_steps", "replan_lead"}  # keyed once set
     energy = {f.name for f in dc.fields(DistillConfig) if f.metadata["concern"] == "energy"}  # keyed by objective=energy
-    assert energy == {"objective", "energy_samples", "energy_targets", "energy_bank"}
+    assert energy == {"objective", "energy_samples", "energy_targets", "energy_bank", "energy_evidence"}
     assert set(base.cache_key()) == {f.name for f in dc.fields(DistillConfig)} - unkeyed - once_set - energy
     assert energy <= set(dc.replace(base, objective="energy").cache_key())
     assert base.cache_key() != dc.replace(base, rank=2).cache_key()

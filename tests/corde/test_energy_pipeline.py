@@ -56,10 +56,13 @@ def test_evidence_picks_the_expert_whose_plans_are_distributed_as_the_teachers()
     collapsed = torch.zeros(b, 1, m, 4, 2)  # the teacher's mean: a squared error's best, not the energy score's
     shifted = 0.5 * torch.randn(b, 1, m, 4, 2, generator=gen) + 0.6
     experts = torch.cat([collapsed, match, shifted], 1)
-    log_r, score = EnergyEvidence(temperature=0.1, relative=True).module(teacher_plans, experts,
-                                                                           torch.full((b, 3), 1 / 3))
-    assert (log_r.argmax(-1) == 1).float().mean() > 0.8
-    assert score.mean(0).argmin() == 1 and not log_r.requires_grad
+    for measure in ("score", "distance"):
+        log_r, score = EnergyEvidence(temperature=0.1, relative=True, measure=measure).module(
+            teacher_plans, experts, torch.full((b, 3), 1 / 3))
+        assert (log_r.argmax(-1) == 1).float().mean() > 0.8, measure
+        assert score.mean(0).argmin() == 1 and not log_r.requires_grad
+    with pytest.raises(ValueError, match="measure"):
+        EnergyEvidence(measure="mean")
 
 
 def test_energy_loss_weights_each_experts_score_by_its_responsibility():

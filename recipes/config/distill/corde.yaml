@@ -38,6 +38,7 @@ objective: score      # score: experts match the teacher's epsilon (its ODE endp
 energy_samples: 4     # the student's plans per row (m >= 2)
 energy_targets: 8     # the teacher's plans per row (n), banked once per distillation
 energy_bank: 8192     # bank rows: demonstration windows as replan inputs (fresh_fraction of them fresh plans)
+energy_evidence: score  # the E-step's measure of each expert: its energy score, or its energy distance (distance)
 onpolicy_fraction: 0.0 # share of each batch from the student's own warm replans (DAgger-style; 0: none), rolled
 onpolicy_start: 1000   # out at its distill.eval scheme from this step on, every onpolicy_every steps,
 onpolicy_every: 250    # onpolicy_episodes episodes each time (rows aggregated)

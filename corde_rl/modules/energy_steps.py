@@ -96,7 +96,7 @@ class EnergyEvidence(CoRDEModule):
     ``measure``: that score, or the energy distance (clipped at 0). Per row both are mostly sampling noise at m = 4
     (docs/corde_development.md, "One step by the energy score"); the distance's is the larger."""
 
-    def __init__(self, temperature: float = 0.1, relative: bool = True, measure: str = "score",
+    def __init__(self, temperature: float = 0.1, relative: bool = True, *, measure: str = "score",
                  in_keys=("teacher_plans", "expert_plans", "router_probs"), out_keys=("log_evidence", "expert_energy")):
         super().__init__(_EnergyEvidence(temperature, relative, measure), in_keys=list(in_keys),
                          out_keys=list(out_keys))

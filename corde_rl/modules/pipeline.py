@@ -93,6 +93,6 @@ def make_corde_energy_pipeline(policy, *, lambda_max: float = 4.0, lambda_mode: 
         StudentStarts(teacher, samples=samples, warm_step=teacher.start_step(float(warm_start), "replan_start"),
                       fresh_step=teacher.start_step(float(fresh_start), "fresh_start")),
         ExpertJumps(policy),
-        EnergyEvidence(evidence_temperature, relative_evidence, evidence),
+        EnergyEvidence(evidence_temperature, relative_evidence, measure=evidence),
         PosteriorFuser(lambda_max, lambda_mode),
     )

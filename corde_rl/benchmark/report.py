@@ -25,7 +25,10 @@ LABELS = {"diffusion_policy": "Diffusion Policy (teacher)", "vdd": "VDD", "evide
           "diffusion_policy_corde_scheme": "Diffusion Policy (teacher) at CoRDE's scheme",
           "corde_teacher_cadence": "CoRDE at the teacher's cadence (not trained for it)",
           "corde_cadence": "CoRDE distilled for the teacher's cadence (distill=cadence)",
-          "diffusion_policy_cadence": "Diffusion Policy (teacher) at distill=cadence's scheme"}
+          "diffusion_policy_cadence": "Diffusion Policy (teacher) at distill=cadence's scheme",
+          "corde_one_step": "one-step CoRDE (distill=one_step, energy score on the teacher's plans)",
+          "evidence_only_one_step": "one-step Distill-MoE (distill=one_step, evidence only)",
+          "diffusion_policy_one_step": "Diffusion Policy (teacher) at distill=one_step's scheme"}
 # the paper's ablation figures (its hardware and data), never ours; per-task figures: Task.paper_figures
 PAPER_PPL = {"corde": 3.6, "identity_pce": 2.3, "fixed_lambda": 1.4, "evidence_only": 2.9, "router_e2e": 1.1}
 MAIN = ("diffusion_policy", "vdd", "evidence_only", "corde")
@@ -35,7 +38,7 @@ ABLATIONS = ("corde", "evidence_only", "no_assignment", "score_evidence", "paper
 FRESH = ("diffusion_policy_fresh", "corde_fresh", "diffusion_policy_fresh_correlated", "corde_fresh_correlated")
 # each policy at its own default scheme and at the other's
 LIKE_FOR_LIKE = ("diffusion_policy", "diffusion_policy_corde_scheme", "corde", "corde_teacher_cadence", "corde_cadence",
-                 "diffusion_policy_cadence")
+                 "diffusion_policy_cadence", "corde_one_step", "evidence_only_one_step", "diffusion_policy_one_step")
 
 
 def by_method(results: dict) -> dict:

@@ -32,6 +32,12 @@ methods:            # name -> the recipe and overrides that make it; identical d
   corde_cadence: {recipe: distill_corde, overrides: [distill=cadence]}
   diffusion_policy_cadence: {recipe: train_teacher, overrides: [eval.nfe=1, eval.sampler=ddim, eval.n_action_steps=4,
                                                                 eval.warm_start=0.2, eval.fresh_nfe=2, eval.fresh_start=0.8]}
+  # one-step CoRDE (distill=one_step: a plan per 4 steps, 1 call per plan, distilled onto the teacher's own plans by the
+  # energy score), its evidence-only twin on the same bank, and the teacher at that scheme
+  corde_one_step: {recipe: distill_corde, overrides: [distill=one_step]}
+  evidence_only_one_step: {recipe: distill_corde, overrides: [distill=one_step, distill.lambda_max=0.0]}
+  diffusion_policy_one_step: {recipe: train_teacher, overrides: [eval.nfe=1, eval.sampler=ddim, eval.n_action_steps=4,
+                                                                 eval.warm_start=0.3, eval.fresh_nfe=1, eval.fresh_start=0.8]}
   # the same models as diffusion_policy / corde, every plan from noise, a plan per 4 steps (no warm start)
   diffusion_policy_fresh: {recipe: train_teacher, overrides: [eval.warm_start=null]}
   corde_fresh: {recipe: distill_corde, overrides: [distill=corde, eval.warm_start=null, distill.eval.warm_start=null,

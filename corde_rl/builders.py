@@ -508,10 +508,10 @@ class Builder:
         return self.teacher_plans(teacher, d, self.distill_seed(d), weights)[:windows]
 
     def energy_scheme_key(self, d) -> dict:
-        """With ``distill.objective=energy``: its settings and the teacher's scheme its targets are drawn by."""
+        """With ``distill.objective=energy``: the teacher's scheme its targets are drawn by."""
         if d.objective != "energy":
             return {}
-        return d.part("energy") | {"energy_scheme": self.teacher_scheme()}
+        return {"energy_scheme": self.teacher_scheme()}  # its settings: DistillConfig.cache_key / GROWTH_CONCERNS
 
     def teacher_scheme(self) -> dict:
         """The settings of the teacher's ``eval`` scheme its plans are drawn by (the energy objective's targets)."""
@@ -577,7 +577,8 @@ class Builder:
         seed = self.distill_seed(d)
         steps = growth_steps(self.config)
         # the growth keeps the base's E-step, targets, loss, P_CE update and optimiser, with its own budget
-        shared = {k: v for concern in GROWTH_CONCERNS for k, v in d.part(concern).items() if k != "steps"}
+        concerns = GROWTH_CONCERNS + (("energy",) if d.objective == "energy" else ())
+        shared = {k: v for concern in concerns for k, v in d.part(concern).items() if k != "steps"}
         key = {"incremental": {k: v for k, v in inc.to_dict().items() if k != "retrain_all" and v is not None},
                "steps": steps, "old_tasks": list(old_tasks), "seed": seed} | shared | self.energy_scheme_key(d)
         bank = self.teacher_plans(teacher, d, seed, weights) if d.objective == "energy" else None

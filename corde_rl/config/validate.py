@@ -107,6 +107,11 @@ def check_across(groups: dict[str, object], given: set[str]) -> None:
         if vdd is not None and vdd.t_range[1] > steps:
             raise ConfigError("vdd.t_range", list(vdd.t_range), f"the high end must be <= diffusion.num_steps={steps}")
 
+    if (distill is not None and ev is not None and distill.objective == "energy" and distill.fresh_fraction < 1
+            and ev.warm_start is None):
+        raise ConfigError("distill.objective", "energy",
+                          f"its replan rows (1 - distill.fresh_fraction={distill.fresh_fraction}) are the teacher's warm "
+                          "replans, but eval.warm_start is null: set it, or distill.fresh_fraction=1")
     if (distill is not None and concepts is not None and distill.mapping_init == "identity"
             and "concepts.n_concepts" in given and concepts.n_concepts != distill.n_experts):
         raise ConfigError("distill.mapping_init", "identity",

@@ -316,6 +316,9 @@ def test_the_energy_objective_validates_its_settings(make):
                               ("distill.router_target=score", r"^distill\.router_target=score: must be responsibility")):
         with pytest.raises(ConfigError, match=message):
             validate_config(make("distill_corde", "distill=one_step", override))
+    with pytest.raises(ConfigError, match=r"^distill\.objective=energy: its replan rows .* eval\.warm_start is null"):
+        validate_config(make("distill_corde", "distill=one_step", "eval.warm_start=null"))
+    validate_config(make("distill_corde", "distill=one_step", "eval.warm_start=null", "distill.fresh_fraction=1.0"))
 
 
 def test_sampling_merges_a_policys_own_scheme_over_the_runs(make):

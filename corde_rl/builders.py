@@ -48,6 +48,9 @@ KIND_SOURCES = {
 # the other kinds' methods do not (corde_rl.utils.source_hash.pruned_text)
 KIND_BUILDERS = {"demos": ("demos",), "teacher": ("teacher",), "concepts": ("concept_encoder",),
                  "corde": ("corde", "grown_corde"), "vdd": ("vdd",), "teacher_plans": ("teacher_plans",)}
+# the keying itself, which no kind's key reads as text: a kind's entry in the registries reaches its key as the
+# files it hashes, and ``Builder.code`` computes the key (it shapes no artefact's bytes)
+KEY_NEUTRAL = ("KIND_SOURCES", "KIND_BUILDERS", "code")
 
 
 def resolve_device(name: str = "auto") -> torch.device:
@@ -215,7 +218,7 @@ class Builder:
     def code(self, kind: str) -> dict:
         """The code identity of ``kind`` (its source hash and package versions)."""
         roots = KIND_SOURCES[kind] + ((type(self.task).__module__,) if kind == "demos" else ())
-        return code_identity(roots, shallow=(("corde_rl.builders", "Builder", KIND_BUILDERS[kind]),))
+        return code_identity(roots, shallow=(("corde_rl.builders", "Builder", KIND_BUILDERS[kind], KEY_NEUTRAL),))
 
     def _cached(self, kind: str, *, config, build, upstream=None, rebuild: bool = False, collective: bool = True):
         rebuild = rebuild or kind in self.retrain or "all" in self.retrain

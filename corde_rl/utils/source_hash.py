@@ -120,9 +120,11 @@ def package_versions(external=()) -> dict[str, str]:
     return out
 
 
-def reached_methods(cls: ast.ClassDef, entries) -> set[str]:
-    """The methods of ``cls`` that ``entries`` (and ``__init__``) reach through ``self.<method>`` references."""
-    methods = {f.name: f for f in cls.body if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))}
+def reached_methods(cls: ast.ClassDef, entries, neutral=()) -> set[str]:
+    """The methods of ``cls`` that ``entries`` (and ``__init__``) reach through ``self.<method>`` references, not
+    following those named in ``neutral``."""
+    methods = {f.name: f for f in cls.body if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))
+               and f.name not in set(neutral)}
     seen, todo = set(), [name for name in ("__init__", *entries) if name in methods]
     while todo:
         name = todo.pop()
@@ -134,31 +136,58 @@ def reached_methods(cls: ast.ClassDef, entries) -> set[str]:
     return seen
 
 
-def pruned_text(module: str, class_name: str, entries) -> bytes:
-    """``module``'s text without the methods of ``class_name`` that its ``entries`` methods do not reach: the part
-    of a many-artefact builder that shapes one kind of artefact (its other kinds' methods change freely)."""
+def _loaded_names(nodes) -> set[str]:
+    return {n.id for node in nodes for n in ast.walk(node) if isinstance(n, ast.Name)}
+
+
+def _defined_names(stmt) -> set[str]:
+    if isinstance(stmt, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+        return {stmt.name}
+    targets = stmt.targets if isinstance(stmt, ast.Assign) else [getattr(stmt, "target", None)]
+    return {n.id for t in targets if t is not None for n in ast.walk(t) if isinstance(n, ast.Name)}
+
+
+def pruned_text(module: str, class_name: str, entries, neutral=()) -> bytes:
+    """The part of ``module`` that shapes what ``class_name``'s ``entries`` methods build: those methods and the
+    methods they reach, the class's other statements, and the module-level functions, classes and constants that
+    kept code names (transitively). Imports, docstrings, the other kinds' methods and what only they use are left
+    out, so a many-artefact builder's other kinds change freely. ``neutral``: methods and module-level names not
+    followed: the keying itself, whose effect on a kind is already hashed (the modules its closure starts from)."""
     text = file_bytes(module_file(module)).decode()
-    cls = next((n for n in ast.parse(text).body if isinstance(n, ast.ClassDef) and n.name == class_name), None)
+    tree = ast.parse(text)
+    cls = next((n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == class_name), None)
     if cls is None:
         raise ValueError(f"source_hash: module '{module}' has no class '{class_name}'")
     missing = [e for e in entries if not any(getattr(f, "name", None) == e for f in cls.body)]
     if missing:
         raise ValueError(f"source_hash: class '{class_name}' of '{module}' has no method {missing[0]!r}")
-    kept = reached_methods(cls, entries)
+    kept = reached_methods(cls, entries, neutral)
+    body = [f for f in cls.body if not (isinstance(f, ast.Expr) and isinstance(f.value, ast.Constant))
+            and (not isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef)) or f.name in kept)]
+    definitions = [s for s in tree.body if s is not cls and isinstance(
+        s, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef, ast.Assign, ast.AnnAssign))]
+    wanted, used = set(), _loaded_names(body + cls.decorator_list + cls.bases) - set(neutral)
+    while used - wanted:
+        wanted |= used
+        used = wanted | {name for s in definitions if _defined_names(s) & wanted for name in _loaded_names([s])}
+        used -= set(neutral)
     lines = text.splitlines(keepends=True)
-    for f in sorted((f for f in cls.body if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))
-                     and f.name not in kept), key=lambda f: -f.lineno):
-        first = min([f.lineno] + [d.lineno for d in f.decorator_list]) - 1
-        del lines[first:f.end_lineno]
-    return "".join(lines).encode()
+
+    def segment(node) -> str:
+        first = min([node.lineno] + [d.lineno for d in getattr(node, "decorator_list", [])]) - 1
+        return "".join(lines[first:node.end_lineno])
+
+    parts = [segment(s) for s in definitions if _defined_names(s) & wanted]
+    header = "".join(lines[min([cls.lineno] + [d.lineno for d in cls.decorator_list]) - 1:cls.body[0].lineno - 1])
+    return "".join(parts + [header] + [segment(f) for f in body]).encode()
 
 
 def code_identity(roots, shallow=()) -> dict:
     """{"source": hash of the files reached, "files": how many, "versions": {package: version}}. A ``shallow``
-    entry is a module counted by its own text only, or ``(module, class, entry methods)``: that text without the
+    entry is a module counted by its own text only, or ``(module, class, entry methods[, neutral names])``: that text without the
     class's methods the entries do not reach (``pruned_text``)."""
     modules, external = closure(tuple(sorted(roots)))
-    pruned = {entry[0]: entry for entry in shallow if not isinstance(entry, str)}
+    pruned = {entry[0]: entry for entry in shallow if not isinstance(entry, str)}  # (module, class, entries[, neutral])
     digest = hashlib.sha256()
     named = sorted(set(modules) | {e if isinstance(e, str) else e[0] for e in shallow})  # by module name: the
     for name in named:  # same code hashes alike wherever it is checked out

@@ -108,9 +108,10 @@ def test_the_source_hash_follows_imports_and_ignores_the_rest(tmp_path, monkeypa
     assert identity() != base
 
 
-def test_a_pruned_shallow_builder_keys_each_kind_by_the_methods_its_entry_reaches(tmp_path, monkeypatch):
-    """Editing how one kind is built (a method only its entry reaches) re-keys that kind, not the others; a shared
-    helper, ``__init__`` or the module's own text re-keys all."""
+def test_a_pruned_shallow_builder_keys_each_kind_by_the_code_its_entry_reaches(tmp_path, monkeypatch):
+    """Editing how one kind is built (a method, or a module-level helper only its entry reaches) re-keys that
+    kind, not the others; a shared helper, constant or ``__init__`` re-keys all. Imports, docstrings, unused
+    module-level code and the ``neutral`` registries re-key none (adding a kind must not retrain every teacher)."""
     import sys
 
     from corde_rl.utils import source_hash
@@ -119,16 +120,19 @@ def test_a_pruned_shallow_builder_keys_each_kind_by_the_methods_its_entry_reache
     monkeypatch.setattr(source_hash, "PROJECT_PACKAGES", ("corde_envs_probe",))
     pkg.mkdir()
     (pkg / "__init__.py").write_text("")
-    body = {"init": "1", "shared": "2", "teacher": "3", "concepts": "4", "top": "5"}
+    body = {"init": "1", "shared": "2", "teacher": "3", "concepts": "4", "top": "5", "only_teacher": "6",
+            "unused": "7", "registry": "8", "docs": "d", "imports": "os"}
+    template = ('"""module {docs}"""\nimport {imports}\n\nTOP = {top}\nUNUSED = {unused}\nREGISTRY = [{registry}]\n\n\n'
+                "def helper():\n    return {only_teacher}\n\n\n"
+                "class B:\n    '''class {docs}'''\n\n"
+                "    def __init__(self):\n        self.x = {init} + len(REGISTRY)\n\n"
+                "    def shared(self):\n        return TOP + {shared}\n\n"
+                "    def teacher(self):\n        return self.shared() + helper() + {teacher}\n\n"
+                "    @staticmethod\n    def unused():\n        return 0\n\n"
+                "    def concepts(self):\n        return self.shared() * {concepts}\n")
 
     def write():
-        (pkg / "b.py").write_text(
-            f"TOP = {body['top']}\n\n\nclass B:\n"
-            f"    def __init__(self):\n        self.x = {body['init']}\n\n"
-            f"    def shared(self):\n        return {body['shared']}\n\n"
-            f"    def teacher(self):\n        return self.shared() + {body['teacher']}\n\n"
-            f"    @staticmethod\n    def unused():\n        return 0\n\n"
-            f"    def concepts(self):\n        return self.shared() * {body['concepts']}\n")
+        (pkg / "b.py").write_text(template.format(**body))
 
     monkeypatch.syspath_prepend(str(tmp_path))
     sys.modules.pop("corde_envs_probe", None)
@@ -137,16 +141,18 @@ def test_a_pruned_shallow_builder_keys_each_kind_by_the_methods_its_entry_reache
         source_hash.closure.cache_clear()
         source_hash.module_file.cache_clear()
         source_hash.file_bytes.cache_clear()
-        return tuple(source_hash.code_identity([], shallow=(("corde_envs_probe.b", "B", (entry,)),))["source"]
-                     for entry in ("teacher", "concepts"))
+        return tuple(source_hash.code_identity([], shallow=(("corde_envs_probe.b", "B", (entry,), ("REGISTRY",)),))
+                     ["source"] for entry in ("teacher", "concepts"))
 
     write()
     base = identities()
     assert base[0] != base[1]
     for part, changed in (("concepts", (False, True)), ("teacher", (True, False)), ("shared", (True, True)),
-                          ("init", (True, True)), ("top", (True, True))):
+                          ("init", (True, True)), ("top", (True, True)), ("only_teacher", (True, False)),
+                          ("unused", (False, False)), ("registry", (False, False)), ("docs", (False, False)),
+                          ("imports", (False, False))):
         before = identities()
-        body[part] += "0"
+        body[part] = "sys" if part == "imports" else body[part] + "0"
         write()
         after = identities()
         assert tuple(a != b for a, b in zip(after, before)) == changed, part
@@ -167,6 +173,12 @@ def test_the_builders_key_each_kind_without_the_other_kinds_methods():
     assert {"teacher", "make_teacher", "demos", "replay_buffer"} <= teacher
     assert not {"concept_encoder", "corde", "corde_policy", "vdd", "evaluate"} & teacher
     assert teacher | {"concept_encoder", "corde_policy", "grown_corde"} <= corde
+    from corde_rl.builders import KEY_NEUTRAL
+    from corde_rl.utils.source_hash import pruned_text
+
+    text = pruned_text("corde_rl.builders", "Builder", KIND_BUILDERS["teacher"], KEY_NEUTRAL).decode()
+    assert "def teacher(" in text and "def data_key(" in text  # a module-level helper the teacher's key uses
+    assert "KIND_SOURCES = " not in text and "GROWTH_CONCERNS" not in text and "def corde(" not in text
 
 
 def test_a_run_keys_by_the_code_it_loaded_and_records_a_checkout_that_moved(tmp_path, monkeypatch):

@@ -3,7 +3,8 @@
 A cell's directory is keyed by a hash of everything that shapes it (recipe, overrides, seed and,
 given a ``fingerprint``, the recipe's whole composed config, so a changed default is a new cell);
 it is finished when its ``metrics.json`` exists (the recipes write it last), so an interrupted
-cell is simply run again and a rerun of the benchmark fills only what is missing.
+cell is simply run again, its builds continuing from their checkpoints, and a rerun of the benchmark fills only
+what is missing.
 """
 import hashlib
 import json
@@ -37,9 +38,11 @@ class Cell:
     code_key: str = ""  # the recipe's code identity: a cell of other code is another cell
 
     def command(self, root: Path, run_dir: Path, cache_dir: Path) -> list[str]:
+        # resume=true: a cell run again after an interruption continues its builds from their last checkpoints
+        # (bit-identical; hours of a LIBERO distillation), where resume=false would start them over
         return [sys.executable, str(root / "recipes" / f"{self.recipe}.py"), *self.overrides,
                 *SEED_OVERRIDES[self.recipe](self.seed), f"cache_dir={cache_dir}", f"hydra.run.dir={run_dir}",
-                "progress=false"]
+                "progress=false", "resume=true"]
 
     def directory(self, cells_dir: Path) -> Path:
         return Path(cells_dir) / self.method / f"seed{self.seed}_{self.key()}"

@@ -13,6 +13,7 @@ def test_cells_run_seed_by_seed_and_carry_their_seed_overrides(tmp_path):
     assert [(c.method, c.seed) for c in cells] == [("dp", 0), ("corde", 0), ("dp", 1), ("corde", 1)]
     command = cells[3].command(tmp_path, tmp_path / "run", tmp_path / "cache")
     assert "distill.seed=1" in command and "eval.seeds=[1]" in command and "budget=smoke" in command
+    assert command[-1] == "resume=true"  # an interrupted cell continues its builds from their checkpoints
     assert len({c.directory(tmp_path) for c in cells}) == 4
 
 

@@ -1,0 +1,8 @@
+- task=libero_object
+- distill=corde
+- distill.seed=0
+- eval.seeds=[0]
+- eval_teacher=false
+- cache_dir=/work/main/cache
+- progress=false
+- resume=true
